@@ -9,6 +9,7 @@ import pytest
 
 from envlights.colour import luminance
 from envlights.errors import EnvlightsError
+from envlights.lights._cluster import demote_strong
 from envlights.lights import LightSet, accurate, cluster_lights, progressive, split_map, split_threshold, strong_weak
 from envlights.metrics import ground_truth, evaluate
 from envlights.sphere import fibonacci_sphere
@@ -116,13 +117,79 @@ def test_radius_zero_changes_nothing_and_bad_radii_are_errors(city):
             cluster_lights(lights, bad)
 
 
-def test_strong_and_weak_are_clustered_apart(city, split):
-    c = cluster_lights(split, 3.0)
-    assert c.strong[: c.strong.sum()].all() and not c.strong[c.strong.sum():].any()
-    assert np.allclose(c.rgb.sum(0), split.rgb.sum(0), rtol=1e-12)
-    assert _min_angle_deg(c.directions[c.strong]) >= 3.0 and _min_angle_deg(c.directions[~c.strong]) >= 3.0
-    saved = c.extra["clustered"]["shadow_maps_saved"]
-    assert saved == 24 - int(c.strong.sum())
+def test_split_clustering_conserves_energy_and_separates_strong_and_weak(city, split):
+    for r in (3.0, 8.0):
+        c = cluster_lights(split, r)
+        assert c.strong[: c.strong.sum()].all() and not c.strong[c.strong.sum():].any()       # strong first
+        assert np.allclose(c.rgb.sum(0), split.rgb.sum(0), rtol=1e-12)
+        assert np.isclose(c.solid_angle.sum(), split.solid_angle.sum(), rtol=1e-12)
+        assert _min_angle_deg(c.directions[c.strong]) >= r and _min_angle_deg(c.directions[~c.strong]) >= r
+        info = c.extra["clustered"]
+        assert info["shadow_maps_saved"] == info["demoted"] == 24 - int(c.strong.sum())
+        assert info["lights_before"] == 1524 and info["lights_after"] == len(c)
+        # the strong lights kept are the input's own, unmerged
+        s_in = split.directions[split.strong]
+        for d, rgb in zip(c.directions[c.strong], c.rgb[c.strong]):
+            k = np.argmax(s_in @ d)
+            assert np.array_equal(s_in[k], d) and np.array_equal(split.rgb[split.strong][k], rgb)
+    assert cluster_lights(split, 8.0).extra["clustered"]["demoted"] > 0          # the rule was exercised
+    assert cluster_lights(split, 0) is split
+
+
+def _tilted(deg, azimuth_deg=0.0):
+    """The unit vector ``deg`` degrees from +y, towards azimuth ``azimuth_deg`` (from +x towards +z)."""
+    t, a = np.radians(deg), np.radians(azimuth_deg)
+    return np.array([np.sin(t) * np.cos(a), np.cos(t), np.sin(t) * np.sin(a)])
+
+
+def test_a_strong_light_near_a_stronger_one_is_made_weak_unchanged():
+    # three strong lights: A (strongest) at +y, B 1 degree from A (demoted), C 10 degrees away (kept);
+    # two weak lights far from all of them and from each other
+    d = np.stack([_tilted(0), _tilted(1.0), _tilted(10.0, 90), _tilted(60, 0), _tilted(60, 180)])
+    rgb = np.array([[10.0, 9, 8], [5, 4, 3], [3, 3, 3], [1, 1, 1], [0.5, 0.5, 0.5]])
+    sa = np.array([0.01, 0.02, 0.03, 0.4, 0.5])
+    ls = LightSet(d, rgb, sa, strong=np.array([True, True, True, False, False]))
+    c = cluster_lights(ls, 2.0)
+    assert list(c.strong) == [True, True, False, False, False]
+    assert np.array_equal(c.directions[:2], d[[0, 2]]) and np.array_equal(c.rgb[:2], rgb[[0, 2]])
+    # B is now a weak light with its own direction, rgb and solid angle (no weak light within 2 degrees of it)
+    assert np.array_equal(c.directions[2], d[1]) and np.array_equal(c.rgb[2], rgb[1]) and c.solid_angle[2] == 0.02
+    assert np.array_equal(c.directions[3:], d[3:]) and np.array_equal(c.rgb[3:], rgb[3:])
+    assert c.extra["clustered"]["shadow_maps_saved"] == 1 and c.extra["clustered"]["demoted"] == 1
+    # a weak light 1 degree from B: after the demotion the two merge like any weak lights
+    d2 = d.copy()
+    d2[3] = _tilted(2.0, 0)                                  # 1 degree from B, 2 from A (not closer than 2)
+    c = cluster_lights(LightSet(d2, rgb, sa, strong=ls.strong), 2.0)
+    assert list(c.strong) == [True, True, False, False]
+    mean = luminance(rgb[1]) * d[1] + luminance(rgb[3]) * d2[3]                       # power-weighted mean
+    assert np.allclose(c.directions[2], mean / np.linalg.norm(mean))
+    assert np.allclose(c.rgb[2], rgb[1] + rgb[3]) and np.isclose(c.solid_angle[2], 0.42)
+    assert np.allclose(c.rgb.sum(0), rgb.sum(0), rtol=1e-12)
+
+
+def test_demotion_needs_a_kept_stronger_light():
+    # a chain A - B - C, 1.5 degrees apart: B is demoted by A; C, 3 degrees from A, stays strong, although it is
+    # closer than 2 degrees to the (demoted) B
+    d = np.stack([_tilted(0), _tilted(1.5), _tilted(3.0)])
+    rgb = np.array([[3.0, 3, 3], [2, 2, 2], [1, 1, 1]])
+    assert list(demote_strong(d, rgb, np.radians(2.0))) == [True, False, True]
+    assert list(demote_strong(d[::-1], rgb[::-1], np.radians(2.0))) == [True, False, True]     # by power, not order
+    assert demote_strong(d, rgb, np.radians(1.4)).all()
+
+
+def test_demotion_against_brute_force():
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(400, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    rgb = rng.exponential(size=(400, 3))
+    for r_deg in (3.0, 10.0):
+        cos_r = np.cos(np.radians(r_deg))
+        kept = demote_strong(d, rgb, np.radians(r_deg))
+        ref = np.zeros(400, bool)
+        for i in np.argsort(-luminance(rgb), kind="stable"):
+            ref[i] = not np.any(d[ref] @ d[i] > cos_r)
+        assert np.array_equal(kept, ref) and 0 < (~kept).sum() < 400
+        assert _min_angle_deg(d[kept]) >= r_deg
 
 
 @pytest.fixture(scope="module")

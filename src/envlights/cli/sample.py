@@ -112,7 +112,9 @@ def cmd_sample(args) -> int:
     if "clustered" in lights.extra:
         c = lights.extra["clustered"]
         print(f"clustering at {c['radius_deg']:g} degrees: {c['lights_before']} -> {c['lights_after']} lights, "
-              f"{c['shadow_maps_saved']} shadow map(s) saved")
+              f"{c['shadow_maps_saved']} shadow map(s) saved"
+              + (f" ({c['demoted']} strong light(s) within the radius of a stronger one made weak)"
+                 if "demoted" in c else ""))
     for line in run_exports(args, args.output):
         print(line)
     return 0

@@ -15,6 +15,27 @@ A merged light's ``rgb`` and ``solid_angle`` are its members' sums (energy is co
 direction is the power-weighted (luminance-weighted) mean of theirs, normalised. Each round merges at least one
 pair, so the loop ends; in practice two to four rounds.
 
+A set split into strong (shadow-mapped) and weak lights (``LightSet.strong``) is clustered by another rule, since
+merging strong lights loses what they are for:
+
+1. *demotion*: in order of power, a strong light closer than the radius to a stronger strong light that is kept
+   becomes a weak light, its direction and ``rgb`` unchanged (pairs from ``cKDTree.query_pairs``). In a renderer it
+   shares the shadow map of the nearest strong light, which is what a light within the radius of that light needs.
+   The kept strong lights are left as they are, and no two of them are closer than the radius;
+2. the weak lights, with the demoted ones, are then clustered as above.
+
+Why: merging the strong lights of a split moves power to the weighted mean direction of a group. A merged light of
+summed power ``W`` at ``m / |m|`` (``m`` the power-weighted sum of the unit directions) lights a normal ``n`` with
+``W n.m/|m|`` instead of ``sum w_i n.d_i = n.m``: brighter by ``W/|m| - 1`` (about half the squared angular
+spread), and the normals near the terminator see the spread itself. On sunrise (``../shared/data/hdri``) six
+``accurate`` strong lights 0.8 - 2 degrees from the sun light (54 % of the energy) merged into it made the
+irradiance error of the 72 + 5000 split 1.130 x that before clustering at 2 degrees (strong lights clustered
+apart from the weak ones; clustering the strong ones alone gave 1.111, the weak ones alone 1.016). With demotion
+(measured with ``envlights bench quality``, 1000 normals, 2 degrees): sunrise 72 -> 66 strong lights,
+5072 -> 2516 lights, E ratio 1.087; city 0.984, interior 1.013, night 1.007, sunset 0.988, courtyard 0.978.
+The demoted lights still merge with the weak lights around them, but weak lights are faint next to a strong one,
+so a demoted light keeps nearly its own direction.
+
 References
 ----------
 .. [1] V. Havran, M. Smyk, G. Krawczyk, K. Myszkowski, H.-P. Seidel, "Interactive system for dynamic scene
@@ -166,10 +187,66 @@ def _cluster_arrays(dirs, rgb, sa, radius_rad):
     return dirs[order], rgb[order], None if sa is None else sa[order], rounds
 
 
+@njit(cache=True)
+def _demote_kernel(order, ptr, nbr):
+    """In ``order`` (strongest first) a light is kept unless a kept light is among its neighbours (CSR lists)."""
+    n = order.shape[0]
+    kept = np.zeros(n, np.bool_)
+    for t in range(n):
+        a = order[t]
+        ok = True
+        for e in range(ptr[a], ptr[a + 1]):
+            if kept[nbr[e]]:
+                ok = False
+                break
+        kept[a] = ok
+    return kept
+
+
+def demote_strong(dirs, rgb, radius_rad) -> np.ndarray:
+    """Which strong lights stay strong: in order of power (luminance; ties by index), a light closer than
+    ``radius_rad`` to a stronger light that is kept is demoted (``False``). O(N log N) with a k-d tree.
+
+    Parameters
+    ----------
+    dirs : ndarray (n, 3)
+        Unit directions (world frame, +y up).
+    rgb : ndarray (n, 3)
+        Powers (W m^-2 sr^-1 x sr, the light-set unit).
+    radius_rad : float
+        Angle in radians.
+
+    Returns
+    -------
+    ndarray (n,) bool
+        True where the light stays strong. No two kept lights are closer than the radius, and every demoted light
+        is closer than it to a kept, stronger one.
+    """
+    n = len(dirs)
+    if n < 2:
+        return np.ones(n, bool)
+    chord = 2.0 * math.sin(0.5 * min(radius_rad, math.pi))
+    pairs = cKDTree(dirs).query_pairs(chord, output_type="ndarray")
+    if len(pairs):
+        pairs = pairs[np.sum(dirs[pairs[:, 0]] * dirs[pairs[:, 1]], axis=1) > 1.0 - 0.5 * chord * chord]
+    if not len(pairs):
+        return np.ones(n, bool)
+    i = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    j = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    by_i = np.argsort(i, kind="stable")
+    ptr = np.zeros(n + 1, np.int64)
+    np.cumsum(np.bincount(i, minlength=n), out=ptr[1:])
+    order = np.argsort(-luminance(rgb), kind="stable")
+    return _demote_kernel(order.astype(np.int64), ptr, j[by_i].astype(np.int64))
+
+
 def cluster_lights(lights: LightSet, radius_deg: float) -> LightSet:
     """Merge lights closer than ``radius_deg`` (module doc). Radius 0 returns ``lights`` itself.
 
-    Lights marked strong and weak (``lights.strong``) are clustered separately, strong first as before.
+    Without a strong/weak split every light may merge. With one (``lights.strong``), strong lights closer than the
+    radius to a stronger kept strong light become weak lights (direction and rgb unchanged), the kept strong
+    lights are left as they are, and the weak lights (the demoted ones with them) are merged; the output has the
+    strong lights first.
 
     Parameters
     ----------
@@ -180,34 +257,45 @@ def cluster_lights(lights: LightSet, radius_deg: float) -> LightSet:
     Returns
     -------
     LightSet
-        No two lights closer than the radius; ``rgb`` (and ``solid_angle``) summing to the input's;
-        ``extra['clustered']`` = ``{'radius_deg', 'lights_before', 'lights_after', 'shadow_maps_saved',
-        'rounds'}``:
-        the strong lights merged away where there is a split (only they get shadow maps), else all merged away.
+        No two lights closer than the radius (with a split: no two strong ones, no two weak ones); ``rgb`` (and
+        ``solid_angle``) summing to the input's; ``extra['clustered']`` = ``{'radius_deg', 'lights_before',
+        'lights_after', 'shadow_maps_saved', 'rounds'}`` (with a split also ``'demoted'``):
+        ``shadow_maps_saved`` is the number of strong lights demoted where there is a split (only strong lights
+        get shadow maps), else the number of lights merged away.
     """
     r = check_radius(radius_deg)
     if r == 0.0 or len(lights) < 2:
         return lights
+    rad = math.radians(r)
     strong = lights.strong
-    parts = [np.flatnonzero(strong), np.flatnonzero(~strong)] if strong is not None else [np.arange(len(lights))]
-    out_d, out_rgb, out_sa, out_strong, rounds = [], [], [], [], 0
-    for k, idx in enumerate(parts):
-        if not len(idx):
-            continue
-        sa = None if lights.solid_angle is None else lights.solid_angle[idx]
-        d, c, s, k_rounds = _cluster_arrays(lights.directions[idx], lights.rgb[idx], sa, math.radians(r))
-        rounds = max(rounds, k_rounds)
+    before = len(lights)
+    sa_all = lights.solid_angle
+    extra = dict(lights.extra)
+    if strong is None:
+        d, c, sa, rounds = _cluster_arrays(lights.directions, lights.rgb, sa_all, rad)
+        extra["clustered"] = {"radius_deg": r, "lights_before": before, "lights_after": len(d),
+                              "shadow_maps_saved": before - len(d), "rounds": rounds}
+        return LightSet(d, c, sa, lights.total_rgb, lights.method, lights.source, lights.frame, extra)
+    s_idx = np.flatnonzero(strong)
+    kept = demote_strong(lights.directions[s_idx], lights.rgb[s_idx], rad)
+    now_strong = np.zeros(before, bool)
+    now_strong[s_idx[kept]] = True
+    k_idx = np.flatnonzero(now_strong)                       # kept strong lights, in their input order
+    w_idx = np.flatnonzero(~now_strong)                      # demoted and weak lights, in their input order
+    out_d, out_rgb = [lights.directions[k_idx]], [lights.rgb[k_idx]]
+    out_sa = [None if sa_all is None else sa_all[k_idx]]
+    rounds = 0
+    if len(w_idx):
+        d, c, sa, rounds = _cluster_arrays(lights.directions[w_idx], lights.rgb[w_idx],
+                                           None if sa_all is None else sa_all[w_idx], rad)
         out_d.append(d)
         out_rgb.append(c)
-        out_sa.append(s)
-        out_strong.append(np.full(len(d), strong is not None and k == 0))
-    sa = None if lights.solid_angle is None else np.concatenate(out_sa)
-    before = len(lights)
-    after = sum(len(d) for d in out_d)
-    new_strong = None if strong is None else np.concatenate(out_strong)
-    saved = (int(strong.sum()) - int(new_strong.sum())) if strong is not None else before - after
-    extra = dict(lights.extra)
+        out_sa.append(sa)
+    directions = np.concatenate(out_d)
+    after = len(directions)
+    new_strong = np.arange(after) < len(k_idx)
     extra["clustered"] = {"radius_deg": r, "lights_before": before, "lights_after": after,
-                          "shadow_maps_saved": saved, "rounds": rounds}
-    return LightSet(np.concatenate(out_d), np.concatenate(out_rgb), sa, lights.total_rgb, lights.method,
-                    lights.source, lights.frame, extra, strong=new_strong)
+                          "shadow_maps_saved": len(s_idx) - len(k_idx), "demoted": int((~kept).sum()),
+                          "rounds": rounds}
+    return LightSet(directions, np.concatenate(out_rgb), None if sa_all is None else np.concatenate(out_sa),
+                    lights.total_rgb, lights.method, lights.source, lights.frame, extra, strong=new_strong)
