@@ -31,8 +31,9 @@ spread), and the normals near the terminator see the spread itself. On sunrise (
 ``accurate`` strong lights 0.8 - 2 degrees from the sun light (54 % of the energy) merged into it made the
 irradiance error of the 72 + 5000 split 1.130 x that before clustering at 2 degrees (strong lights clustered
 apart from the weak ones; clustering the strong ones alone gave 1.111, the weak ones alone 1.016). With demotion
-(measured with ``envlights bench quality``, 1000 normals, 2 degrees): sunrise 72 -> 66 strong lights,
-5072 -> 2516 lights, E ratio 1.087; city 0.984, interior 1.013, night 1.007, sunset 0.988, courtyard 0.978.
+(``envlights bench quality``, 1000 normals, 2 degrees): sunrise 72 -> 66 strong lights, 5072 -> 2516 lights,
+E ratio 1.087; city 0.984, interior 1.013, night 1.007 (and, by a script on the same ground truth, the maps
+without a sun: sunset 0.988, courtyard 0.978, forest 1.042; docs/guide/lights.md).
 The demoted lights still merge with the weak lights around them, but weak lights are faint next to a strong one,
 so a demoted light keeps nearly its own direction.
 
