@@ -220,6 +220,95 @@ def test_pq_colour_goes_through_the_bt2020_matrix_and_primaries(tmp_path):
     assert got == pytest.approx(rgb709, rel=0.03)                             # 10-bit PQ steps: about 1 %
 
 
+def _colour_direct(transfer, signal):
+    """colour-science's function on float64 signals, as envlights.video.to_linear scales it (cd/m2; gamma22 and
+    linear are plain powers there)."""
+    import colour
+
+    m = colour.models
+    return {"pq": lambda v: m.eotf_ST2084(v), "hlg": lambda v: 1000.0 * m.oetf_inverse_BT2100_HLG(v),
+            "srgb": lambda v: 100.0 * m.eotf_sRGB(v), "bt709": lambda v: 100.0 * m.oetf_inverse_BT709(v),
+            "bt1886": lambda v: 100.0 * m.eotf_BT1886(v),
+            "gamma22": lambda v: 100.0 * v ** float(np.float32(2.2)),          # to_linear's float32 exponent
+            "linear": lambda v: 100.0 * v}[transfer](np.asarray(signal, dtype=np.float64))
+
+
+@pytest.mark.parametrize("transfer", ["pq", "hlg", "srgb", "bt709", "bt1886", "gamma22", "linear"])
+def test_code_tables_equal_colour_science_on_every_code(transfer):
+    from envlights.video._transfer import codes_to_linear, to_linear
+
+    for code_max in (255, 1023, 4095, 65535):
+        codes = np.arange(code_max + 1, dtype=np.uint16 if code_max > 255 else np.uint8)
+        table = codes_to_linear(codes, code_max, transfer)
+        assert table.dtype == np.float32 and table.shape == codes.shape
+        # the direct path on the same float32 signals, bit for bit ...
+        assert np.array_equal(table, to_linear(codes.astype(np.float32) / np.float32(code_max), transfer))
+        # ... and colour-science in float64 on code / code_max, to float32 rounding: of the signal (2^-24
+        # relative, through the function's slope) and of the result (2^-24 relative)
+        x = codes / code_max
+        exact = _colour_direct(transfer, x)
+        slope_err = np.abs(_colour_direct(transfer, np.minimum(x * (1 + 2.0 ** -24), 1.0)) - exact)
+        assert np.all(np.abs(table - exact) <= 2 * (slope_err + 2.0 ** -24 * exact) + 1e-30)
+    # a 2-D picture, codes above the maximum clipped
+    pic = np.array([[0, 1023], [2000, 512]], dtype=np.uint16)
+    assert np.array_equal(codes_to_linear(pic, 1023, transfer),
+                          to_linear(np.minimum(pic, 1023).astype(np.float32) / np.float32(1023), transfer))
+
+
+def test_codes_pq_and_hlg_known_values():
+    from envlights.video._transfer import codes_to_linear
+
+    assert codes_to_linear(np.array([1023], np.uint16), 1023, "pq")[0] == pytest.approx(10000.0, rel=1e-6)
+    assert codes_to_linear(np.array([0], np.uint16), 1023, "pq")[0] == 0.0
+    assert codes_to_linear(np.array([1023], np.uint16), 1023, "hlg")[0] == pytest.approx(1000.0, rel=1e-6)
+    assert codes_to_linear(np.array([1023], np.uint16), 1023, "hlg", peak=203.0)[0] == pytest.approx(203.0, rel=1e-6)
+    with pytest.raises(EnvlightsError, match="--peak does not apply"):
+        codes_to_linear(np.array([1], np.uint16), 1023, "pq", peak=100.0)
+
+
+@pytest.mark.parametrize("transfer", ["pq", "hlg", "srgb", "bt1886", "gamma22", "linear"])
+def test_interpolated_table_is_within_1e6_of_colour_science(transfer):
+    from envlights.video._transfer import to_linear, to_linear_table
+
+    rng = np.random.default_rng(5)
+    v = np.concatenate([rng.random(300_000), np.arange(1024) / 1023.0, (np.arange(876) + 0.37) / 876.0])
+    v = v.astype(np.float32)
+    got = to_linear_table(v, transfer).astype(np.float64)
+    ref = to_linear(v, transfer).astype(np.float64)                      # colour-science on the same signals
+    big = ref > 1e-3
+    assert np.max(np.abs(got - ref)[big] / ref[big]) < 1e-6
+    assert np.max(np.abs(got - ref)[~big]) < 1e-9
+    # clipped like to_linear; NaN taken as 0
+    odd = to_linear_table(np.array([-0.5, 1.5, np.nan, 0.0, 1.0], np.float32), transfer)
+    assert np.array_equal(odd, to_linear(np.array([0.0, 1.0, 0.0, 0.0, 1.0], np.float32), transfer))
+
+
+@pytest.mark.parametrize("bits,full", [(10, False), (10, True), (8, False)])
+def test_one_pass_ycbcr_decode_equals_the_steps(bits, full):
+    from envlights.video._transfer import (primaries_matrix, to_linear, to_linear_table, ycbcr_to_linear,
+                                           ycbcr_to_rgb)
+
+    rng = np.random.default_rng(bits + full)
+    top = 2 ** bits
+    y = np.repeat(np.arange(top), 16)                                     # every Y' code, 16 chroma pairs each
+    planes = np.stack([y, rng.integers(0, top, y.size), rng.integers(0, top, y.size)], -1).reshape(-1, 64, 3)
+    planes = (planes << (16 - bits)).astype(np.uint16)
+    codes = planes.astype(np.float32) * np.float32(2.0 ** (bits - 16))
+    kr, kb = 0.2627, 0.0593
+    signal = ycbcr_to_rgb(codes[..., 0], codes[..., 1], codes[..., 2], bits, full, kr, kb)
+    m = primaries_matrix("bt2020")
+    for transfer in ("pq", "hlg"):
+        assert np.array_equal(ycbcr_to_linear(planes, bits, full, kr, kb, transfer), to_linear_table(signal, transfer))
+        got = ycbcr_to_linear(planes, bits, full, kr, kb, transfer, None, m)
+        direct = to_linear(signal, transfer).astype(np.float64)
+        ref = np.maximum(direct @ m.T, 0.0)
+        # within the table's 1e-6 of each channel (and float32 rounding), through the matrix's absolute row sums
+        tol = np.abs(direct) @ np.abs(m).T * 2e-6 + 1e-9
+        assert np.all(np.abs(got - ref) <= tol)
+    with pytest.raises(EnvlightsError, match="no interpolation table"):
+        ycbcr_to_linear(planes, bits, full, kr, kb, "hlg-display")
+
+
 def test_8bit_video_is_display_referred_with_the_stated_transfer(tmp_path):
     from envlights.video import open_source
 

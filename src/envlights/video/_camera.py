@@ -10,7 +10,7 @@ from ..errors import EnvlightsError, EnvlightsWarning
 from ._calibration import calibrate_response, check_response, merge_exposures
 from ._common import FrameMaker
 from ._source import Frame, FrameSource
-from ._transfer import TRANSFERS, to_linear
+from ._transfer import TRANSFERS, codes_to_linear, to_linear
 
 
 def _cv2():
@@ -95,7 +95,10 @@ class CameraSource(FrameSource):
     def linear(self, picture) -> np.ndarray:
         """One 8-bit picture, or a bracket of them, to linear radiance ``(H, W, 3)`` float32."""
         if self.exposures is None:
-            return to_linear(np.asarray(picture, dtype=np.float32) / 255.0, self.transfer, self.peak)
+            picture = np.asarray(picture)
+            if picture.dtype == np.uint8:                  # a table of the 256 codes (codes_to_linear)
+                return codes_to_linear(picture, 255, self.transfer, self.peak)
+            return to_linear(picture.astype(np.float32) / 255.0, self.transfer, self.peak)
         if self.response is None:
             self.response = calibrate_response(picture, self.times)
         return merge_exposures(picture, self.times, self.response)

@@ -15,8 +15,9 @@ import numpy as np
 from ..errors import EnvlightsError, EnvlightsWarning
 from ._common import FrameMaker, FrameSizeError, bad_frame, check_on_error, reason_of
 from ._source import Frame, FrameSource
-from ._transfer import (MATRIX_CODES, PRIMARIES, PRIMARY_CODES, TRANSFERS, TRC_CODES, primaries_matrix,
-                        to_linear, ycbcr_to_rgb)
+from ._transfer import (INTERPOLATED, MATRIX_CODES, PRIMARIES, PRIMARY_CODES, TRANSFERS, TRC_CODES,
+                        codes_to_linear, primaries_matrix, to_linear, to_linear_table, ycbcr_to_linear,
+                        ycbcr_to_rgb)
 
 #: RGB pixel formats read as decoded (no swscale: its RGB depth conversions dither), with their code maximum.
 RGB_FORMATS = {"rgb24": 255, "bgr24": 255, "gbrp": 255, "rgb48le": 65535, "gbrp10le": 1023, "gbrp12le": 4095,
@@ -35,6 +36,25 @@ def _av():
 
 def frame_signal(frame) -> tuple[np.ndarray, dict]:
     """A decoded PyAV frame to its non-linear R'G'B' signal in [0, 1] ``(H, W, 3)`` and its colour tags."""
+    kind, data, tags = _frame_values(frame)
+    return _signal(kind, data), tags
+
+
+def _signal(kind, data) -> np.ndarray:
+    """The non-linear R'G'B' signal in [0, 1] of what :func:`_frame_values` returned."""
+    if kind == "codes":
+        return np.asarray(data[0], dtype=np.float32) / np.float32(data[1])
+    if kind == "signal":
+        return data
+    planes, bits, full, kr, kb = data
+    codes = planes.astype(np.float32) * np.float32(2.0 ** (bits - 16))
+    return ycbcr_to_rgb(codes[..., 0], codes[..., 1], codes[..., 2], bits, full, kr, kb)
+
+
+def _frame_values(frame):
+    """What a decoded PyAV frame holds, with its colour tags: ``("codes", (codes, code_max), tags)`` for integer
+    RGB formats (as decoded), ``("signal", rgb, tags)`` for float RGB, ``("ycbcr", (planes, bits, full, kr, kb),
+    tags)`` for Y'CbCr (``planes`` (H, W, 3) uint16 ``yuv444p16le``: codes << (16 - bits), chroma upsampled)."""
     fmt = frame.format.name
     tags = {"trc": int(frame.color_trc), "primaries": int(frame.color_primaries),
             "colorspace": int(frame.colorspace), "range": int(frame.color_range), "format": fmt}
@@ -45,20 +65,21 @@ def frame_signal(frame) -> tuple[np.ndarray, dict]:
         arr = frame.to_ndarray()
         if fmt == "bgr24":
             arr = arr[..., ::-1]
-        return np.asarray(arr, dtype=np.float32) / np.float32(RGB_FORMATS[fmt]), tags
+        if fmt == "gbrpf32le":
+            return "signal", np.asarray(arr, dtype=np.float32), tags
+        return "codes", (arr, RGB_FORMATS[fmt]), tags
     if frame.format.is_rgb:
         raise EnvlightsError(f"unsupported RGB pixel format '{fmt}'")
     if len(comps) < 3:
         raise EnvlightsError(f"unsupported pixel format '{fmt}' (grey or no colour)")
-    planes = frame.reformat(format="yuv444p16le").to_ndarray()          # codes << (16 - bits), chroma upsampled
-    codes = planes.astype(np.float32) * np.float32(2.0 ** (bits - 16))
+    planes = frame.reformat(format="yuv444p16le").to_ndarray()
     full = tags["range"] == 2 or fmt.startswith("yuvj")
     kr_kb = MATRIX_CODES.get(tags["colorspace"])
     if kr_kb is None:
         if tags["colorspace"] in (10, 14):
             raise EnvlightsError("constant-luminance or ICtCp Y'CbCr is not supported (BT.2020 NCL is)")
         kr_kb = MATRIX_CODES[9] if PRIMARY_CODES.get(tags["primaries"]) == "bt2020" else MATRIX_CODES[1]
-    return ycbcr_to_rgb(codes[..., 0], codes[..., 1], codes[..., 2], bits, full, *kr_kb), tags
+    return "ycbcr", (planes, bits, full, *kr_kb), tags
 
 
 class VideoSource(FrameSource):
@@ -152,12 +173,19 @@ class VideoSource(FrameSource):
 
     def linear(self, frame) -> np.ndarray:
         """A decoded PyAV frame to linear BT.709 RGB (cd/m2 for PQ and HLG), ``(H, W, 3)`` float32."""
-        signal, tags = frame_signal(frame)
+        kind, data, tags = _frame_values(frame)
         if self._conversion is None:
             transfer, primaries = self.conversion(tags)
             self._conversion = transfer, primaries, primaries_matrix(primaries)
         transfer, _, matrix = self._conversion
-        rgb = to_linear(signal, transfer, self.peak)
+        if kind == "ycbcr" and transfer in INTERPOLATED:       # one pass: matrix, table, primaries
+            return ycbcr_to_linear(*data, transfer, self.peak, matrix)
+        if kind == "codes":                        # integer codes: an exact table lookup
+            rgb = codes_to_linear(*data, transfer, self.peak)
+        elif kind == "signal":                     # float RGB: interpolated in a fine table
+            rgb = to_linear_table(data, transfer, self.peak)
+        else:                                      # hlg-display, bt709: colour-science on every pixel
+            rgb = to_linear(_signal(kind, data), transfer, self.peak)
         if matrix is not None:
             rgb = rgb @ matrix.T.astype(np.float32)
             np.maximum(rgb, 0.0, out=rgb)          # colours outside the BT.709 gamut: their negative part dropped
