@@ -12,7 +12,8 @@ libgl1-mesa-dri`` on a machine without one).
 """
 from ._composite import composite, differential
 from ._context import INSTALL_HINT, create_context, gl_info, is_software, shared_context
-from ._renderer import DEFAULT_BIAS, FrameTimes, Renderer, read_light_sets, split_lights
+from ._lightfiles import read_light_sets
+from ._renderer import DEFAULT_BIAS, FrameTimes, Renderer, split_lights
 from ._scene import (BUILTIN_SCENES, MESH_SUFFIXES, SceneObject, builtin_scene, ground_plane, load_mesh,
                      scene_bounds, sphere_object, uv_sphere)
 from ._shaders import MAX_STRONG

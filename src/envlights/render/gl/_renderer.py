@@ -7,7 +7,9 @@ One code path for a GPU and for Mesa's llvmpipe (headless EGL, :mod:`._context`)
 2. the **weak-light tables** (:class:`._weak.WeakTables`), rebuilt when the weak lights change;
 3. the **shading pass**: the map as background (exact texel lookup in the pixel's ray direction,
    ../shared/CONVENTIONS.md), then every object, each fragment looping over the strong lights (hardware PCF
-   lookup of the light's shadow map) and adding the weak lights' table lookups.
+   lookup of the light's shadow map) and adding the weak lights' table lookups;
+4. with angular cuts set (:meth:`Renderer.set_cuts`), the **cuts pass** (:mod:`._cutpass`): each fragment loops
+   over the (unshadowed) lights of its normal's cut.
 
 Reflectance (the lobes of :mod:`envlights.metrics` and :meth:`envlights.LightSet.glossy`): outgoing radiance
 
@@ -31,9 +33,9 @@ import numpy as np
 
 from ...errors import EnvlightsError
 from .._camera import Camera, _camera
-from ._context import shared_context
+from ._context import is_software, shared_context
+from ._cutpass import CutLights
 from ._scene import SceneObject, scene_bounds
-from ._context import is_software
 from ._shaders import (BASE_FS, CHUNK, GBUFFER_FS, GBUFFER_VS, GPU_CHUNK, LIGHTS_FS, LIGHTS_VS, MAX_STRONG,
                        QUAD_VS, chunk_culling, source)
 from ._shadows import ShadowAtlas
@@ -158,6 +160,7 @@ class Renderer:
         self.base_vao = ctx.vertex_array(self.base_prog, [])
         self.shadows = ShadowAtlas(ctx, shadow_size)
         self.weak = WeakTables(ctx, weak_res)
+        self.cuts = CutLights(ctx)
         self.env_texture = None
         self.fbo = self.colour = self.depth = self.gfbo = self.key_depth = None
         self.gtex: list = []
@@ -169,6 +172,7 @@ class Renderer:
         self._weak_lights = (np.zeros((0, 3)), np.zeros((0, 3)))
         self._strong_all = (np.zeros((0, 3)), np.zeros((0, 3)))
         self.ids = self.samples = None
+        self.times_cuts = 0.0
         self.set_objects(objects)
         self.set_camera(camera)
 
@@ -261,6 +265,16 @@ class Renderer:
         self._weak_lights = (dirs[w_idx], rgb[w_idx])
         self._weak_dirty = True
 
+    def set_cuts(self, cuts) -> None:
+        """Angular cuts (:class:`envlights.lights.CutSet`, e.g. :func:`~envlights.lights.angular_cuts` or
+        :func:`~envlights.lights.load_cuts`): each fragment adds the unshadowed lights of its normal's cut
+        (:mod:`._cutpass`), on top of the strong and weak lights of :meth:`set_lights`. None: no cuts.
+
+        The cut lists carry the map's energy in their caps: give strong lights beside them only when the cuts were
+        made from what the strong lights leave (``envlights render --cuts auto --strong K``).
+        """
+        self.cuts.update(cuts)
+
     # ------------------------------------------------------------------------------------------ frame
     def render(self, read: bool = True, force_shadows: bool = False):
         """Draw one frame; returns the linear radiance ``(height, width, 3)`` float32 (None with ``read=False``).
@@ -296,6 +310,8 @@ class Renderer:
         t3 = time.perf_counter()
         times.shadow, times.weak, times.shading = (t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3
         times.shadow_maps_drawn = drawn
+        if self.cuts.count:
+            times.extra["cuts_ms"] = self.times_cuts        # part of the shading time
         out = None
         if read:
             out = self.read()
@@ -357,6 +373,13 @@ class Renderer:
             "tan_half": (tan_x, tan_x * cam.height / cam.width), "size": (float(w), float(h)),
             "weak_layers": self.weak.layers, "weak_res": float(self.weak.res), "exponents": exps.tobytes()})
         self.base_vao.render(vertices=3)
+        glossy = any(o.specular > 0 for o in self.objects)
+        if self.cuts.count:         # added, no depth test (so no depth write: the base pass's key stays)
+            t = time.perf_counter()
+            self.cuts.draw(glossy, eye, self._ground)
+            ctx.finish()
+            self.times_cuts = (time.perf_counter() - t) * 1e3
+            ctx.enable(ctx.DEPTH_TEST)
         # strong lights, one chunk a pass, added; the depth test culls the pixels a chunk cannot light
         n = len(self._strong_dirs)
         if n == 0:
@@ -364,7 +387,6 @@ class Renderer:
             return
         sh = self.shadows
         sh.texture.use(location=1)
-        glossy = any(o.specular > 0 for o in self.objects)
         clusters = self.weak.cluster_count == n and n > 0
         prog, vao = self._lights_program(glossy, clusters)
         if clusters:
@@ -423,6 +445,7 @@ class Renderer:
         """Free the GL objects (the context stays)."""
         self.shadows.release()
         self.weak.release()
+        self.cuts.release()
         progs = [x for pair in self._lights_progs.values() for x in pair]
         for obj in [*self.vaos, *progs, self.base_vao, self.gbuffer_prog, self.base_prog,
                     self.env_texture, self.fbo, self.gfbo, self.colour, self.depth, self.key_depth, *self.gtex]:
@@ -430,34 +453,3 @@ class Renderer:
                 obj.release()
         self.vaos = []
 
-
-def read_light_sets(path) -> list:
-    """The light sets of a light-set JSON (one) or JSON Lines file (one a frame), as :class:`~envlights.LightSet`,
-    with their per-light ``"strong": true/false`` keys (CONVENTIONS.md): :attr:`LightSet.strong` where the light set
-    type keeps them, else ``extra['strong']``.
-
-    Raises
-    ------
-    EnvlightsError
-        ``<path>: <what is wrong>`` for a missing, unreadable or malformed file.
-    """
-    from pathlib import Path
-
-    from ...io import read_json, read_jsonl
-    from ...lights import LightSet
-
-    p = Path(path)
-    if not p.exists():
-        raise EnvlightsError(f"{path}: no such file")
-    objs = read_jsonl(p) if p.suffix.lower() == ".jsonl" else [read_json(p)]
-    if not objs:
-        raise EnvlightsError(f"{path}: no light sets in the file")
-    sets = []
-    for k, obj in enumerate(objs):
-        ls = LightSet.from_dict(obj, f"{path} (set {k})" if len(objs) > 1 else str(path))
-        lights = obj.get("lights") if isinstance(obj, dict) else None
-        if getattr(ls, "strong", None) is None and lights and \
-                all(isinstance(item, dict) and "strong" in item for item in lights):
-            ls.extra["strong"] = [bool(item["strong"]) for item in sorted(lights, key=lambda i: i.get("index", 0))]
-        sets.append(ls)
-    return sets

@@ -1,0 +1,113 @@
+"""The renderer's angular-cuts pass (render/gl/_cutpass.py), headless on llvmpipe: each pixel gets the sum over
+the lights of its normal's cut, and the cut image approximates the full pool's."""
+import numpy as np
+import pytest
+
+from envlights import EnvMap, LightSet
+from envlights.render import Camera
+from envlights.sphere import sphere_to_square
+
+from gl_helpers import require_gl
+
+CAM = Camera(width=64, height=48)
+
+
+@pytest.fixture(scope="module")
+def gl():
+    return require_gl()
+
+
+@pytest.fixture(scope="module")
+def sky():
+    """A smooth sky with a bright warm blob (a sun 35 degrees up) over a dark ground, 64 x 32."""
+    h, w = 32, 64
+    v, u = np.meshgrid((np.arange(h) + 0.5) / h, (np.arange(w) + 0.5) / w, indexing="ij")
+    theta, phi = v * np.pi, u * 2 * np.pi
+    d = np.stack([np.sin(theta) * np.sin(phi), np.cos(theta), -np.sin(theta) * np.cos(phi)], -1)
+    sun = np.array([0.5, np.sin(np.radians(35)), 0.6])
+    sun /= np.linalg.norm(sun)
+    rgb = (0.3 + 0.7 * np.clip(d[..., 1:2], 0, 1)) * [0.5, 0.7, 1.0]
+    rgb = rgb + 6.0 * np.exp((d @ sun - 1) / 0.02)[..., None] * [1.0, 0.8, 0.5]
+    rgb = np.where(d[..., 1:2] < 0, 0.2, rgb)
+    return EnvMap(rgb.astype(np.float32), name="sky")
+
+
+@pytest.fixture(scope="module")
+def cuts(sky):
+    from envlights.lights import angular_cuts
+    return angular_cuts(sky, pool=1500, cuts=48, per_cut=48, lut_size=31)   # odd: +y (the floor) at a texel centre
+
+
+def _gbuffer(r):
+    """Positions, normals, materials the shader saw (row 0 at the top), from the G-buffer textures."""
+    w, h = r.colour.size
+    return [np.frombuffer(t.read(), np.float32).reshape(h, w, 4)[::-1].astype(np.float64) for t in r.gtex]
+
+
+def _cpu_cut_render(cuts, pos, nrm, mat, eye, ground):
+    """sum over the pixel normal's cut, in numpy (the reflectance of render/gl/_renderer.py with V = 1)."""
+    n = nrm[..., :3]
+    which = cuts.cut_of(n.reshape(-1, 3)).reshape(n.shape[:2])
+    view = pos[..., :3] - eye
+    view /= np.linalg.norm(view, axis=-1, keepdims=True)
+    refl = view - 2 * np.sum(view * n, -1, keepdims=True) * n
+    out = np.zeros(n.shape)
+    for k in np.unique(which):
+        sel = which == k
+        s = slice(int(cuts.offsets[k]), int(cuts.offsets[k] + cuts.counts[k]))
+        d, rgb = cuts.directions[s], cuts.rgb[s]
+        if ground:
+            rgb = rgb * (d[:, 1:2] > 0)
+        c = n[sel] @ d.T
+        diffuse = np.maximum(c, 0) @ rgb
+        s_exp = mat[sel, 3:4]
+        lobe = np.where(c > 0, np.maximum(refl[sel] @ d.T, 0) ** s_exp, 0) @ rgb
+        out[sel] = (mat[sel, :3] / np.pi * diffuse
+                    + nrm[sel, 3:4] * (s_exp + 1) / (2 * np.pi) * lobe)
+    return out
+
+
+def test_each_pixel_sums_the_lights_of_its_normals_cut(gl, sky, cuts):
+    r = gl.Renderer(gl.builtin_scene("spheres", glossiness=12.0, specular=0.2), CAM)
+    r.set_envmap(sky)
+    r.set_lights(LightSet(np.zeros((0, 3)), np.zeros((0, 3))))
+    r.set_cuts(cuts)
+    img = r.render()
+    pos, nrm, mat = _gbuffer(r)
+    geo = pos[..., 3] > 0
+    # pixels whose normal lies within 1e-3 texel of a table texel's edge may take the neighbour cut (float32)
+    uv = sphere_to_square(nrm[..., :3].reshape(-1, 3)).reshape(nrm.shape[:2] + (2,)) * cuts.lut.shape[0]
+    clear = geo & np.all(np.abs(uv - np.rint(uv)) > 1e-3, axis=-1)
+    assert clear.sum() > 0.9 * geo.sum() > 1000
+    expected = _cpu_cut_render(cuts, pos, nrm, mat, np.asarray(CAM.origin), ground=True)
+    np.testing.assert_allclose(img[clear], expected[clear], rtol=2e-3, atol=1e-5 * expected.max())
+    # the pixels do not all take one cut (the test would not see a wrong table)
+    assert len(np.unique(cuts.cut_of(nrm[clear][:, :3]))) > 10
+    # the background is the map's, untouched by the cut pass
+    assert np.all(img[~geo] > 0)
+    r.release()
+
+
+def test_the_cut_image_approximates_the_full_pool(gl, sky, cuts):
+    """The same scene under the cuts and under all 1500 pool lights (unshadowed weak lights, the table path):
+    relative RMS over the geometry pixels within 5 %; both unshadowed, so only the cut lists differ."""
+    from envlights.lights import progressive
+
+    pool = progressive(sky, 1500)
+    images = []
+    for use_cuts in (True, False):
+        r = gl.Renderer(gl.builtin_scene("spheres"), CAM, weak_shadows="none", weak_res=64)
+        r.set_envmap(sky)
+        if use_cuts:
+            r.set_lights(LightSet(np.zeros((0, 3)), np.zeros((0, 3))))
+            r.set_cuts(cuts)
+        else:
+            r.set_lights(pool, strong=0)
+        images.append(r.render())
+        geo = r.ids > 0
+        r.release()
+    err = np.linalg.norm(images[0][geo] - images[1][geo]) / np.linalg.norm(images[1][geo])
+    print(f'relative RMS cuts vs pool: {err:.4f}')
+    assert err < 0.05, err
+    # and the cuts do carry the light: not a black image matched by a black one
+    assert images[1][geo].mean() > 0
