@@ -111,3 +111,41 @@ def test_the_cut_image_approximates_the_full_pool(gl, sky, cuts):
     assert err < 0.05, err
     # and the cuts do carry the light: not a black image matched by a black one
     assert images[1][geo].mean() > 0
+
+
+def test_cli_render_with_a_cuts_file_and_auto_cuts(gl, sky, tmp_path, capsys):
+    """`envlights cuts` writes the file `render --cuts` reads: the CLI's EXR is the API's render of those cuts;
+    --cuts auto --strong K adds K shadowed lights; bad combinations are one-line errors writing nothing."""
+    from envlights.cli import main
+    from envlights.io import read_hdr, write_exr
+    from envlights.lights import load_cuts
+
+    env = tmp_path / "sky.exr"
+    write_exr(env, sky.rgb)
+    npz = tmp_path / "cuts.npz"
+    assert main(["cuts", str(env), "--pool", "1500", "--cuts", "48", "--per-cut", "48", "--lut-size", "31",
+                 "-o", str(npz)]) == 0
+    out = tmp_path / "cuts.exr"
+    assert main(["render", "--env", str(env), "--cuts", str(npz), "--scene", "spheres", "--size", "64x48",
+                 "-o", str(out)]) == 0
+    assert "0 lights (0 with shadow maps) + " in capsys.readouterr().out
+    r = gl.Renderer(gl.builtin_scene("spheres"), CAM)
+    r.set_envmap(sky)
+    r.set_lights(LightSet(np.zeros((0, 3)), np.zeros((0, 3))))
+    r.set_cuts(load_cuts(npz))
+    np.testing.assert_allclose(read_hdr(out), r.render(), rtol=1e-6, atol=1e-7)
+    r.release()
+    auto = tmp_path / "auto.exr"
+    assert main(["render", "--env", str(env), "--cuts", "auto", "--strong", "4", "--scene", "spheres",
+                 "--size", "64x48", "-o", str(auto)]) == 0
+    assert "4 lights (4 with shadow maps) + " in capsys.readouterr().out
+    for argv, message in ((["--cuts", str(npz), "--strong", "4"], "use --cuts auto"),
+                          (["--cuts", "auto", "--strong", "4", "--weak", "10"], "--cuts replaces the weak lights"),
+                          (["--cuts", str(tmp_path / "none.npz")], "none.npz: no such file"),
+                          (["--cuts", str(env)], "--cuts reads the .npz")):
+        bad = tmp_path / "bad.png"
+        assert main(["render", "--env", str(env), "--scene", "spheres", "--size", "16x12", *argv,
+                     "-o", str(bad)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("envlights: error: ") and message in err and "\n" not in err, err
+        assert not bad.exists()

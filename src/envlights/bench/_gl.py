@@ -10,6 +10,12 @@ concentrated light and progressive weak ones for the rest), in two cases:
   tables are rebuilt (their rgb changed), the shading runs;
 - **lights moved**: every shadow map is redrawn every frame as well (lights re-made from each frame move).
 
+:func:`gl_cuts_speed` times the angular cuts' pass (:mod:`envlights.render.gl._cutpass`) the same way: the cut
+lights' colours change every frame (uploaded: the "weak tables" column), alone or beside strong lights (cuts made
+from what :func:`envlights.lights.split_map` leaves them). ``upper=True`` makes the lights from the map's upper
+hemisphere only, so that every one of them gets a shadow map (lights below the horizon are dropped under the
+floor): the configuration of the issue's GPU floor (1000 shadowed lights at 1920 x 1080).
+
 Times are wall clock (what a viewer sees, sensitive to other load); ``cpu_ms`` is the CPU time of the process over
 the frame, all threads (llvmpipe's included): on an otherwise idle machine with c cores the wall time of a
 CPU-bound frame approaches ``cpu_ms / c``.
@@ -43,11 +49,17 @@ def load_average() -> str:
         return "n/a"
 
 
+def upper_hemisphere(envmap):
+    """The map with its lower hemisphere (``y <= 0``) black: lights made from it are all above the horizon."""
+    return envmap.with_rgb(envmap.rgb * (envmap.directions[..., 1:2] > 0).astype(np.float32))
+
+
 def gl_speed(envmap, sizes=SPEED_SIZES, counts=SPEED_COUNTS, frames: int = 8, method: str = "progressive",
-             shadow_size: int = 128, progress=None) -> list[dict]:
+             shadow_size: int = 128, progress=None, upper: bool = False) -> list[dict]:
     """Time the renderer on the 'spheres' scene; one row per (size, strong, weak, case)."""
     from ..render.gl import Renderer, builtin_scene
 
+    light_map = upper_hemisphere(envmap) if upper else envmap
     rows = []
     rng = np.random.default_rng(0)
     cache = {}
@@ -59,8 +71,8 @@ def gl_speed(envmap, sizes=SPEED_SIZES, counts=SPEED_COUNTS, frames: int = 8, me
             n = strong + weak
             key = (strong, weak)
             if key not in cache:       # strong + weak: the split of envlights.lights.strong_weak
-                cache[key] = generate_lights(envmap, n, method=method) if weak == 0 else _strong_weak(envmap, strong,
-                                                                                                      weak)
+                cache[key] = (generate_lights(light_map, n, method=method) if weak == 0
+                              else _strong_weak(light_map, strong, weak))
             lights = cache[key]
             renderer.set_lights(lights, strong=strong)
             renderer.render(read=False, force_shadows=True)          # compile, first maps
@@ -78,9 +90,63 @@ def gl_speed(envmap, sizes=SPEED_SIZES, counts=SPEED_COUNTS, frames: int = 8, me
                 rows.append({"width": width, "height": height, "strong": strong, "weak": weak, "case": case,
                              "shadow_ms": med[0], "weak_ms": med[1], "shading_ms": med[2], "frame_ms": med[3],
                              "fps": 1000.0 / med[3], "maps_redrawn": int(med[4]), "cpu_ms": med[5],
-                             "occluder_triangles": renderer.shadows.triangles})
+                             "occluder_triangles": renderer.shadows.triangles,
+                             "shadowed": len(renderer._strong_dirs)})
                 if progress:
                     progress(rows[-1])
+        renderer.release()
+    return rows
+
+
+def gl_cuts_speed(envmap, sizes=((320, 240),), strong_counts=(0, 72), frames: int = 8, shadow_size: int = 128,
+                  progress=None, **cut_options) -> list[dict]:
+    """Time the cuts pass (module doc) on the 'spheres' scene: one row per (size, strong count), static scene
+    under a changing map (new cut-light colours each frame, uploaded; shadow maps kept)."""
+    from ..lights import accurate, angular_cuts, split_map, split_threshold
+    from ..render.gl import Renderer, builtin_scene
+
+    rows = []
+    rng = np.random.default_rng(2)
+    made = {}
+    for strong in strong_counts:
+        if strong:
+            strong_map, weak_map = split_map(envmap, split_threshold(envmap, strong))
+            made[strong] = (accurate(strong_map, strong), angular_cuts(weak_map, **cut_options))
+        else:
+            made[strong] = (LightSet(np.zeros((0, 3)), np.zeros((0, 3))), angular_cuts(envmap, **cut_options))
+    for width, height in sizes:
+        renderer = Renderer(builtin_scene("spheres"), Camera(width=width, height=height), shadow_size=shadow_size)
+        renderer.set_envmap(envmap)
+        timed = frames if width * height <= 320 * 240 else max(2, frames // 3)
+        for strong in strong_counts:
+            lights, cuts = made[strong]
+            renderer.set_lights(lights)
+            renderer.set_cuts(cuts)
+            renderer.render(read=False, force_shadows=True)
+            base_rgb = cuts.rgb
+            samples = []
+            for _ in range(timed):
+                c0 = time.process_time()
+                t0 = time.perf_counter()
+                cuts.rgb = base_rgb * rng.uniform(0.8, 1.25, (len(base_rgb), 1))
+                renderer.set_cuts(cuts)
+                renderer.set_lights(LightSet(lights.directions, lights.rgb * rng.uniform(0.8, 1.25, (len(lights), 1))))
+                upload = (time.perf_counter() - t0) * 1e3
+                renderer.render(read=False)
+                cpu = (time.process_time() - c0) * 1e3
+                t = renderer.times
+                samples.append((t.shadow, upload, t.shading, t.frame + upload, t.shadow_maps_drawn, cpu,
+                                t.extra.get("cuts_ms", 0.0)))
+            cuts.rgb = base_rgb
+            med = np.median(np.array(samples, float), axis=0)
+            rows.append({"width": width, "height": height, "strong": strong,
+                         "weak": f"cuts {len(cuts)} x {int(cuts.counts.max())} ({len(cuts.directions)} lights)",
+                         "case": "static scene, changing map", "shadow_ms": med[0], "weak_ms": med[1],
+                         "shading_ms": med[2], "frame_ms": med[3], "fps": 1000.0 / med[3],
+                         "maps_redrawn": int(med[4]), "cpu_ms": med[5], "cuts_pass_ms": med[6],
+                         "occluder_triangles": renderer.shadows.triangles, "shadowed": len(renderer._strong_dirs)})
+            if progress:
+                progress(rows[-1])
         renderer.release()
     return rows
 
@@ -126,10 +192,11 @@ def _strong_weak(envmap, strong, weak):
 
 
 def format_gl_speed(rows) -> str:
-    out = ["| size | strong | weak | case | shadow ms | weak tables ms | shading ms | frame ms | frames/s | CPU ms |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
+    out = ["| size | strong (with maps) | weak | case | shadow ms | weak tables ms | shading ms | frame ms | frames/s "
+           "| CPU ms |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        out.append(f"| {r['width']}x{r['height']} | {r['strong']} | {r['weak']} | {r['case']} | "
+        out.append(f"| {r['width']}x{r['height']} | {r['strong']} ({r.get('shadowed', r['strong'])}) | {r['weak']} "
+                   f"| {r['case']} | "
                    f"{r['shadow_ms']:.1f} | {r['weak_ms']:.1f} | {r['shading_ms']:.1f} | {r['frame_ms']:.1f} | "
                    f"{r['fps']:.1f} | {r['cpu_ms']:.0f} |")
     return "\n".join(out)

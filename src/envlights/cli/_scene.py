@@ -8,7 +8,7 @@ import numpy as np
 
 from ..errors import EnvlightsError
 from ..io import atomic_path, write_exr
-from ..lights import METHODS, generate_lights
+from ..lights import METHODS, LightSet, generate_lights
 from ..maps import EnvMap
 from ..render import Camera
 from ._common import _floats3, _positive_int
@@ -66,6 +66,11 @@ def add_scene_arguments(p: argparse.ArgumentParser, builtin: bool = True) -> Non
                          "'strong' flags, else all); with -n, the first K of the n")
     lg.add_argument("--weak", type=int, default=None,
                     help="with --strong K: M weak lights for the rest of the map (no shadow maps of their own)")
+    lg.add_argument("--cuts", metavar="FILE.npz|auto",
+                    help="angular cuts (envlights.lights.angular_cuts): each pixel adds the unshadowed lights of "
+                         "its normal's cut. FILE.npz: written by 'envlights cuts' (the cuts are then all the "
+                         "lighting, unless --lights adds lights); auto: made from --env (with --strong K: K "
+                         "shadowed strong lights for the map's concentrated light and cuts of the rest)")
     lg.add_argument("--weak-shadows", choices=("nearest", "none"), default="nearest",
                     help="weak lights share their nearest strong light's shadow (default) or are unshadowed")
     c = p.add_argument_group("camera (CONVENTIONS.md: horizontal field of view)")
@@ -160,7 +165,38 @@ def build_renderer(args, objects, camera, env):
     r = Renderer(objects, camera, shadow_size=args.shadow_size, supersample=args.supersample,
                  weak_shadows=args.weak_shadows)
     r.set_envmap(env)
+    r.set_cuts(scene_cuts(args, env))
     return r
+
+
+def _split(args, env):
+    """The strong and weak parts of the map for ``--cuts auto --strong K`` (made once per command)."""
+    if getattr(args, "_split_maps", None) is None:
+        from ..lights import split_map, split_threshold
+
+        args._split_maps = split_map(env, split_threshold(env, args.strong))
+    return args._split_maps
+
+
+def scene_cuts(args, env):
+    """The :class:`~envlights.lights.CutSet` of ``--cuts`` (None without it); made or read once per command."""
+    spec = getattr(args, "cuts", None)
+    if spec is None:
+        return None
+    if getattr(args, "_cuts", None) is None:
+        from ..lights import angular_cuts, load_cuts
+
+        if spec == "auto":
+            if env is None:
+                raise EnvlightsError("--cuts auto needs --env MAP (the cuts are made from it)")
+            args._cuts = angular_cuts(_split(args, env)[1] if args.strong else env)
+        else:
+            if not Path(spec).exists():
+                raise EnvlightsError(f"{spec}: no such file")
+            if Path(spec).suffix.lower() != ".npz":
+                raise EnvlightsError(f"{spec}: --cuts reads the .npz of 'envlights cuts' (or: --cuts auto)")
+            args._cuts = load_cuts(spec)
+    return args._cuts
 
 
 def lights_frames(args, env=None) -> list:
@@ -171,6 +207,21 @@ def lights_frames(args, env=None) -> list:
         v = getattr(args, name)
         if v is not None and v < 0:
             raise EnvlightsError(f"--{name} must be >= 0, got {v}")
+    cuts = getattr(args, "cuts", None)
+    if cuts is not None:
+        if args.weak is not None:
+            raise EnvlightsError("--cuts replaces the weak lights: give --strong K without --weak")
+        if args.lights is None:
+            if args.strong and cuts != "auto":
+                raise EnvlightsError(f"--cuts {cuts} --strong {args.strong}: a cuts file carries all of its map's "
+                                     f"light; use --cuts auto (cuts of what the strong lights leave) or --lights")
+            if not args.strong:      # the cuts are all the lighting
+                return [(LightSet(np.zeros((0, 3)), np.zeros((0, 3))), None)]
+            env = load_env(args) if env is None else env
+            from ..lights import accurate
+
+            strong = accurate(_split(args, env)[0], args.strong)
+            return [(strong, None)]
     if args.lights is not None:
         from ..render.gl import read_light_sets
 
@@ -242,4 +293,5 @@ def write_movie(path: str, frames, fps: int, exposure=None) -> None:
 def scene_inputs(args) -> list:
     """The files a render command reads (map, meshes, light sets, a plate): no output may be one of them."""
     return [p for p in (getattr(args, "env", None), *getattr(args, "mesh", []), getattr(args, "lights", None),
-                        getattr(args, "background", None)) if p]
+                        getattr(args, "background", None),
+                        getattr(args, "cuts", None) if getattr(args, "cuts", None) != "auto" else None) if p]

@@ -11,6 +11,7 @@ from ..bench import (MOTION_METHODS, QUALITY_METHODS, default_maps, format_motio
 from ..bench import (accurate_steps, format_accurate_steps, format_accurate_vs_variance_min, format_lights,
                      lights_quality, lights_speed)
 from ..bench import format_gl_accuracy, format_gl_speed, gl_accuracy, gl_baseline, gl_floors, gl_speed, load_average
+from ..bench import SPEED_COUNTS, SPEED_SIZES, gl_cuts_speed
 from ..errors import EnvlightsError
 from ..io import OutputPlan, write_json
 from ..lights import METHODS, generate_lights
@@ -92,6 +93,16 @@ def add_parser(sub) -> None:
                         "speed (ms a frame by pass) and accuracy against Mitsuba")
     r.add_argument("--gl-parts", default="speed,accuracy", help="with --renderer gl: speed, accuracy or both")
     r.add_argument("--frames", type=_positive_int, default=8, help="with --renderer gl: timed frames per row (8)")
+    r.add_argument("--gl-sizes", type=_gl_sizes, default=None, metavar="WxH[,WxH...]",
+                   help="with --renderer gl: image sizes of the speed rows (default 320x240,1280x720)")
+    r.add_argument("--gl-counts", type=_gl_counts, default=None, metavar="STRONG:WEAK[,...]",
+                   help="with --renderer gl: light counts of the speed rows (default 72:0,216:0,72:5000,216:5000)")
+    r.add_argument("--gl-upper", action="store_true",
+                   help="with --renderer gl: lights from the map's upper hemisphere only, so every strong light "
+                        "gets a shadow map (the GPU floor's 1000 shadowed lights)")
+    r.add_argument("--gl-cuts", type=_gl_cut_counts, default=(0, 72), metavar="STRONG[,...]|none",
+                   help="with --renderer gl: rows of the angular cuts' pass at 320x240 (or the first --gl-sizes), "
+                        "beside these many strong lights (default 0,72; none: no cut rows)")
     r.add_argument("--json", help="with --renderer gl: write the rows as JSON")
     add_map_arguments(r)
     r.set_defaults(func=cmd_bench_render)
@@ -240,6 +251,38 @@ def cmd_bench_render(args) -> int:
     return 0
 
 
+def _gl_sizes(text: str):
+    try:
+        sizes = tuple(tuple(int(v) for v in part.lower().split("x")) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH[,WxH...], got '{text}'") from None
+    if not sizes or any(len(s) != 2 or not (1 <= s[0] <= 16384 and 1 <= s[1] <= 16384) for s in sizes):
+        raise argparse.ArgumentTypeError(f"expected WxH[,WxH...] in pixels, got '{text}'")
+    return sizes
+
+
+def _gl_counts(text: str):
+    try:
+        counts = tuple(tuple(int(v) for v in part.split(":")) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected STRONG:WEAK[,...], got '{text}'") from None
+    if not counts or any(len(c) != 2 or c[0] < 1 or c[1] < 0 for c in counts):
+        raise argparse.ArgumentTypeError(f"expected STRONG:WEAK[,...] (strong >= 1, weak >= 0), got '{text}'")
+    return counts
+
+
+def _gl_cut_counts(text: str):
+    if text.strip().lower() == "none":
+        return ()
+    try:
+        counts = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected STRONG[,...] or none, got '{text}'") from None
+    if any(c < 0 for c in counts):
+        raise argparse.ArgumentTypeError(f"expected non-negative strong counts, got '{text}'")
+    return counts
+
+
 def cmd_bench_render_gl(args) -> int:
     """``bench render --renderer gl``: speed rows and the accuracy table of the real-time renderer."""
     from ..render.gl import gl_info
@@ -256,14 +299,27 @@ def cmd_bench_render_gl(args) -> int:
           f"({info['GL_VERSION']}) -- {machine()} -- load average {load_average()}")
     out = {"map": envmap.name, "gl": info, "machine": machine()}
     if "speed" in parts:
-        rows = gl_speed(envmap, frames=args.frames)
+        sizes = args.gl_sizes or SPEED_SIZES
+        rows = gl_speed(envmap, frames=args.frames, sizes=sizes, counts=args.gl_counts or SPEED_COUNTS,
+                        upper=args.gl_upper)
+        if args.gl_cuts:
+            rows += gl_cuts_speed(envmap, sizes=((320, 240),) if args.gl_sizes is None else sizes[:1],
+                                  strong_counts=args.gl_cuts, frames=args.frames)
         out["speed"] = rows
         print("\nspeed: 'spheres' scene, progressive lights (strong + weak: lights.strong_weak), 128^2 shadow maps, "
               "median ms a frame "
-              f"({rows[0]['occluder_triangles']} occluder triangles)")
+              f"({rows[0]['occluder_triangles']} occluder triangles"
+              + ("; lights from the map's upper hemisphere" if args.gl_upper else "") + "; strong (with maps): "
+              "lights below the horizon are dropped under the floor; cuts rows: envlights.lights.angular_cuts "
+              "defaults, unshadowed, beside strong lights of the map's concentrated part)")
         print(format_gl_speed(rows))
         for line in gl_floors(rows):
             print(line)
+        if args.gl_sizes is not None or args.gl_counts is not None:
+            print(f"load average after: {load_average()}")
+            if args.json:
+                write_json(args.json, out)
+            return 0                 # a custom configuration: no brute-force comparison
         base = gl_baseline(envmap)
         out["baseline"] = base
         one, ours = base["one pass per light"], base["envlights"]

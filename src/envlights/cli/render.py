@@ -60,8 +60,9 @@ def cmd_render(args) -> int:
         images.append(renderer.render())
         if args.times:
             t = renderer.times
+            cuts = f" (cuts pass {t.extra['cuts_ms']:.1f} ms)" if "cuts_ms" in t.extra else ""
             print(f"frame {k}: shadow {t.shadow:.1f} ms ({t.shadow_maps_drawn} maps), weak tables {t.weak:.1f} ms, "
-                  f"shading {t.shading:.1f} ms, readback {t.readback:.1f} ms")
+                  f"shading {t.shading:.1f} ms{cuts}, readback {t.readback:.1f} ms")
         if suffix != ".mp4":
             break
     if suffix == ".mp4":
@@ -69,7 +70,8 @@ def cmd_render(args) -> int:
     else:
         write_image(args.output, images[0], args.exposure)
     print(f"{args.output}: {camera.width} x {camera.height}, {len(images)} frame(s), "
-          f"{len(frames[0][0])} lights ({len(renderer._strong_dirs)} with shadow maps)")
+          f"{len(frames[0][0])} lights ({len(renderer._strong_dirs)} with shadow maps)"
+          + (f" + {renderer.cuts.count} unshadowed cut lights ({len(args._cuts)} cuts)" if renderer.cuts.count else ""))
     renderer.release()
     return 0
 
