@@ -1,4 +1,10 @@
-"""``envlights view``: the renderer in a window (glfw), with an orbit camera; one line where no display is."""
+"""``envlights view``: the renderer in a window (glfw), with an orbit camera; one line where no display is.
+
+Live: ``--follow`` shows the newest light set of a JSON Lines file while ``envlights video ... -o FILE.jsonl``
+writes it (:class:`envlights.render.gl.JsonlFollower`); ``--video SOURCE`` runs
+:class:`envlights.temporal.LightStream` on a frame source in this process (:class:`~envlights.render.gl.VideoFollower`)
+and shows each frame's map as the background.
+"""
 from __future__ import annotations
 
 import os
@@ -9,7 +15,11 @@ import numpy as np
 from ..errors import EnvlightsError
 from ..render import Camera
 from ._common import check_writable
-from ._scene import add_scene_arguments, lights_frames, scene_inputs, load_env, load_objects, scene_camera, write_png_pixels
+from ..lights import LightSet
+from ._scene import (add_scene_arguments, lights_frames, load_env, load_objects, scene_camera, scene_cuts, scene_inputs,
+                     write_png_pixels)
+
+_NO_LIGHTS = LightSet(np.zeros((0, 3)), np.zeros((0, 3)))
 
 _BLIT_FS = """
 #version 330
@@ -60,6 +70,16 @@ def add_parser(sub) -> None:
                        description="Open a window (glfw) showing the scene lit by the lights; the title shows the "
                                    "light count and frames a second. Needs a display.")
     add_scene_arguments(v)
+    live = v.add_argument_group("live")
+    live.add_argument("--follow", action="store_true",
+                      help="with --lights FILE.jsonl: show the newest light set as 'envlights video -o FILE.jsonl' "
+                           "appends them (background: --env, else black)")
+    live.add_argument("--video", metavar="SOURCE",
+                      help="run the light stream on a frame source here (a video file, a folder of frames, "
+                           "synthetic:turn, camera:0): -n lights a frame, --method; each frame's map is the "
+                           "background")
+    live.add_argument("--filter", default="default", help="with --video: the temporal filter (default: default)")
+    live.add_argument("--loop", action="store_true", help="with --video: start the source again at its end")
     v.add_argument("--frames", type=int, default=0, help="close after this many frames (0: when the window closes)")
     v.add_argument("--screenshot", help="write the last frame shown as PNG on closing")
     v.set_defaults(func=cmd_view)
@@ -78,12 +98,59 @@ def _glfw():
     return glfw
 
 
+def check_live_options(args) -> None:
+    """One-line errors for --follow / --video combinations (before any window opens)."""
+    if args.follow and args.video:
+        raise EnvlightsError("--follow and --video exclude each other")
+    if args.follow and (args.lights is None or not str(args.lights).lower().endswith(".jsonl")):
+        raise EnvlightsError("--follow needs --lights FILE.jsonl (the file 'envlights video -o FILE.jsonl' writes)")
+    if args.video and args.lights is not None:
+        raise EnvlightsError("--video makes the lights: give it without --lights")
+    if (args.follow or args.video) and args.weak is not None:
+        raise EnvlightsError("--weak applies to lights made from --env, not to live lights")
+
+
+def live_lights(args, env):
+    """A function called once a displayed frame: ``(LightSet, strong count or None, EnvMap or None)`` of the
+    newest light set (the map: the frame's, with --video), or None while none has arrived."""
+    state = {"current": None, "k": 0}
+    if args.video:
+        from ..render.gl import VideoFollower
+
+        follower = VideoFollower(args.video, n=args.n, loop=args.loop, filter=args.filter,
+                                 **({"method": args.method} if args.method else {}))
+
+        def poll():
+            for lights, frame_map in follower.poll():
+                state["current"] = (lights, args.strong, frame_map)
+            return state["current"]
+    elif args.follow:
+        from ..render.gl import JsonlFollower
+
+        follower = JsonlFollower(args.lights)
+
+        def poll():
+            sets = follower.poll()
+            if sets:
+                state["current"] = (sets[-1], args.strong, None)
+            return state["current"]
+    else:
+        frames = lights_frames(args, env)
+
+        def poll():
+            lights, strong = frames[state["k"] % len(frames)]
+            state["k"] += 1
+            return lights, strong, None
+    return poll
+
+
 def cmd_view(args) -> int:
+    check_live_options(args)
     if args.screenshot:
         check_writable(args.screenshot, scene_inputs(args))
     glfw = _glfw()
-    env = load_env(args)
-    frames = lights_frames(args, env)
+    env = None if args.video or (args.follow and args.env is None) else load_env(args)
+    poll = live_lights(args, env)
     objects = load_objects(args)
     cam = scene_camera(args, objects)
     for hint, value in ((glfw.CONTEXT_VERSION_MAJOR, 3), (glfw.CONTEXT_VERSION_MINOR, 3),
@@ -102,12 +169,13 @@ def cmd_view(args) -> int:
     renderer = Renderer(objects, cam, shadow_size=args.shadow_size, supersample=1, weak_shadows=args.weak_shadows,
                         ctx=ctx)
     renderer.set_envmap(env)
+    renderer.set_cuts(scene_cuts(args, env) if env is not None else None)
     blit = ctx.program(vertex_shader="#version 330\nvoid main() { vec2 p = vec2(float((gl_VertexID << 1) & 2), "
                                      "float(gl_VertexID & 2)); gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0); }",
                        fragment_shader=_BLIT_FS)
     vao = ctx.vertex_array(blit, [])
     markers = ctx.program(vertex_shader=_MARKER_VS, fragment_shader=_MARKER_FS)
-    marker_buf = ctx.buffer(reserve=16 * max(len(ls) for ls, _ in frames))
+    marker_buf = ctx.buffer(reserve=16 * 1024)
     marker_vao = ctx.vertex_array(markers, [(marker_buf, "3f 1f", "in_dir", "in_size")])
     show_markers = True
     target = np.asarray(cam.target, float)
@@ -137,10 +205,14 @@ def cmd_view(args) -> int:
             renderer.set_camera(view_cam)
             if glfw.get_key(window, glfw.KEY_L) == glfw.PRESS:
                 show_markers = not show_markers
-            lights, strong = frames[k % len(frames)]
+            current = poll()
+            lights, strong, frame_map = current if current is not None else (_NO_LIGHTS, None, None)
+            if frame_map is not None and frame_map is not env:
+                env = frame_map
+                renderer.set_envmap(env)
             renderer.set_lights(lights, strong=strong)
             renderer.render(read=False)
-            if exposure is None:
+            if exposure is None and len(lights):
                 img = renderer.read()
                 y_ = img @ np.array([0.2126, 0.7152, 0.0722])
                 exposure = 1.0 / max(float(np.percentile(y_[y_ > 0], 99)) if np.any(y_ > 0) else 1.0, 1e-12)
@@ -148,12 +220,14 @@ def cmd_view(args) -> int:
             ctx.viewport = (0, 0, *glfw.get_framebuffer_size(window))
             renderer.colour.use(location=0)
             blit["image"].value = 0
-            blit["exposure"].value = exposure if args.exposure is None else args.exposure
+            blit["exposure"].value = (exposure or 1.0) if args.exposure is None else args.exposure
             vao.render(vertices=3)
-            if show_markers:        # the lights as markers, sized by their share of the power
+            if show_markers and len(lights):      # the lights as markers, sized by their share of the power
                 y_l = lights.rgb @ np.array([0.2126, 0.7152, 0.0722])
                 size = 2.0 + 10.0 * np.sqrt(y_l / max(float(y_l.max()), 1e-30))
                 data = np.hstack([lights.directions, size[:, None]]).astype("f4")
+                if data.nbytes > marker_buf.size:
+                    marker_buf.orphan(data.nbytes)
                 marker_buf.write(data.tobytes())
                 markers["view_rot_proj"].write(_marker_matrix(view_cam).T.astype("f4").tobytes())
                 ctx.enable(ctx.PROGRAM_POINT_SIZE)
@@ -163,7 +237,8 @@ def cmd_view(args) -> int:
             if args.frames and k >= args.frames:
                 break
             if time.perf_counter() - t0 > 1.0:
-                glfw.set_window_title(window, f"envlights view - {len(lights)} lights - "
+                live = "" if lights.frame is None else f"frame {lights.frame} - "
+                glfw.set_window_title(window, f"envlights view - {live}{len(lights)} lights - "
                                               f"{shown / (time.perf_counter() - t0):.1f} frames/s")
                 shown, t0 = 0, time.perf_counter()
         if args.screenshot:

@@ -11,8 +11,10 @@ Needs the extra ``envlights[gl]`` (moderngl, glcontext, trimesh) and a GL driver
 libgl1-mesa-dri`` on a machine without one).
 """
 from ._composite import composite, differential
+from ._cutpass import CutLights
 from ._context import INSTALL_HINT, create_context, gl_info, is_software, shared_context
-from ._lightfiles import read_light_sets
+from ._follow import JsonlFollower, VideoFollower
+from ._lightfiles import light_set_of, read_light_sets
 from ._renderer import DEFAULT_BIAS, FrameTimes, Renderer, split_lights
 from ._scene import (BUILTIN_SCENES, MESH_SUFFIXES, SceneObject, builtin_scene, ground_plane, load_mesh,
                      scene_bounds, sphere_object, uv_sphere)
@@ -23,4 +25,5 @@ from ._weak import WeakTables, oct_decode
 __all__ = ["Renderer", "FrameTimes", "split_lights", "read_light_sets", "DEFAULT_BIAS", "SceneObject", "builtin_scene",
            "ground_plane", "sphere_object", "uv_sphere", "load_mesh", "scene_bounds", "BUILTIN_SCENES",
            "MESH_SUFFIXES", "composite", "differential", "create_context", "shared_context", "gl_info",
-           "is_software", "INSTALL_HINT", "MAX_STRONG", "ShadowAtlas", "WeakTables", "oct_decode"]
+           "is_software", "INSTALL_HINT", "MAX_STRONG", "ShadowAtlas", "WeakTables", "oct_decode", "JsonlFollower",
+           "VideoFollower", "light_set_of", "CutLights"]

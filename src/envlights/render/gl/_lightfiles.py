@@ -17,7 +17,6 @@ def read_light_sets(path) -> list:
     from pathlib import Path
 
     from ...io import read_json, read_jsonl
-    from ...lights import LightSet
 
     p = Path(path)
     if not p.exists():
@@ -25,12 +24,17 @@ def read_light_sets(path) -> list:
     objs = read_jsonl(p) if p.suffix.lower() == ".jsonl" else [read_json(p)]
     if not objs:
         raise EnvlightsError(f"{path}: no light sets in the file")
-    sets = []
-    for k, obj in enumerate(objs):
-        ls = LightSet.from_dict(obj, f"{path} (set {k})" if len(objs) > 1 else str(path))
-        lights = obj.get("lights") if isinstance(obj, dict) else None
-        if getattr(ls, "strong", None) is None and lights and \
-                all(isinstance(item, dict) and "strong" in item for item in lights):
-            ls.extra["strong"] = [bool(item["strong"]) for item in sorted(lights, key=lambda i: i.get("index", 0))]
-        sets.append(ls)
-    return sets
+    return [light_set_of(obj, f"{path} (set {k})" if len(objs) > 1 else str(path)) for k, obj in enumerate(objs)]
+
+
+def light_set_of(obj, label: str):
+    """One light set of CONVENTIONS.md (a parsed JSON value) as a :class:`~envlights.LightSet` with its per-light
+    ``"strong"`` flags (see :func:`read_light_sets`); ``label`` names it in errors."""
+    from ...lights import LightSet
+
+    ls = LightSet.from_dict(obj, label)
+    lights = obj.get("lights") if isinstance(obj, dict) else None
+    if getattr(ls, "strong", None) is None and lights and \
+            all(isinstance(item, dict) and "strong" in item for item in lights):
+        ls.extra["strong"] = [bool(item["strong"]) for item in sorted(lights, key=lambda i: i.get("index", 0))]
+    return ls

@@ -1,0 +1,153 @@
+"""`envlights view` following a light source live, headless: the JSON Lines follower (a writer thread appends
+lines as `envlights video` does) and the in-process video follower (LightStream on a synthetic source)."""
+import json
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from envlights import LightSet
+from envlights.errors import EnvlightsError
+
+
+def _line(frame, n=3):
+    rng = np.random.default_rng(frame)
+    d = rng.normal(size=(n, 3))
+    ls = LightSet(d / np.linalg.norm(d, axis=1, keepdims=True), rng.uniform(0, 1, (n, 3)), frame=frame)
+    return json.dumps(ls.to_dict()) + "\n", ls
+
+
+def test_follower_picks_up_lines_as_a_writer_appends_them(tmp_path):
+    from envlights.render.gl import JsonlFollower
+
+    path = tmp_path / "lights.jsonl"
+    follower = JsonlFollower(path)
+    assert follower.poll() == []                  # no file yet: waited for
+    expected = [_line(k)[1] for k in range(12)]
+
+    def writer():                                 # as envlights video: one line a frame, flushed
+        with open(path, "w") as f:
+            for k in range(12):
+                f.write(_line(k)[0])
+                f.flush()
+                time.sleep(0.01)
+
+    t = threading.Thread(target=writer)
+    t.start()
+    got, deadline = [], time.monotonic() + 20
+    while len(got) < 12 and time.monotonic() < deadline:
+        got += follower.poll()
+        time.sleep(0.003)
+    t.join()
+    got += follower.poll()
+    assert [ls.frame for ls in got] == list(range(12))
+    for a, b in zip(got, expected):
+        np.testing.assert_allclose(a.directions, b.directions, rtol=1e-12)
+        np.testing.assert_allclose(a.rgb, b.rgb, rtol=1e-12)
+    assert follower.poll() == [] and follower.line == 12
+
+
+def test_a_partial_last_line_waits_for_its_newline(tmp_path):
+    from envlights.render.gl import JsonlFollower
+
+    path = tmp_path / "lights.jsonl"
+    first, _ = _line(0)
+    second, ls2 = _line(1)
+    path.write_text(first + second[:40])
+    follower = JsonlFollower(path)
+    assert [ls.frame for ls in follower.poll()] == [0]
+    assert follower.poll() == []
+    with open(path, "a") as f:
+        f.write(second[40:-1])                    # still no newline
+    assert follower.poll() == []
+    with open(path, "a") as f:
+        f.write("\n")
+    (got,) = follower.poll()
+    assert got.frame == 1
+    np.testing.assert_allclose(got.rgb, ls2.rgb)
+
+
+def test_from_end_skips_what_is_there(tmp_path):
+    from envlights.render.gl import JsonlFollower
+
+    path = tmp_path / "lights.jsonl"
+    path.write_text(_line(0)[0] + _line(1)[0])
+    follower = JsonlFollower(path, from_end=True)
+    assert follower.poll() == []
+    with open(path, "a") as f:
+        f.write(_line(2)[0])
+    assert [ls.frame for ls in follower.poll()] == [2]
+
+
+@pytest.mark.parametrize("how", ["truncated", "rewritten longer", "replaced", "removed"])
+def test_a_truncated_or_replaced_file_is_a_one_line_error(tmp_path, how):
+    from envlights.render.gl import JsonlFollower
+
+    path = tmp_path / "lights.jsonl"
+    path.write_text(_line(0)[0] + _line(1)[0])
+    follower = JsonlFollower(path)
+    assert len(follower.poll()) == 2
+    if how == "truncated":
+        path.write_text(_line(5)[0])              # envlights video started again: "w" truncates
+    elif how == "rewritten longer":               # restarted and already past the old end when polled
+        path.write_text(_line(5)[0] + _line(6)[0] + _line(7)[0])
+    elif how == "replaced":
+        other = tmp_path / "other.jsonl"
+        other.write_text(_line(5)[0] + _line(6)[0] + _line(7)[0])
+        os.replace(other, path)
+    else:
+        path.unlink()
+    with pytest.raises(EnvlightsError) as exc:
+        follower.poll()
+    msg = str(exc.value)
+    assert msg.startswith(str(path)) and "\n" not in msg
+    assert ("removed" if how == "removed" else "truncated or replaced") in msg
+
+
+def test_a_bad_complete_line_names_its_line(tmp_path):
+    from envlights.render.gl import JsonlFollower
+
+    path = tmp_path / "lights.jsonl"
+    path.write_text(_line(0)[0] + "{not json\n")
+    with pytest.raises(EnvlightsError, match=r"lights.jsonl: line 2 is not valid JSON"):
+        JsonlFollower(path).poll()
+    path.write_text(_line(0)[0] + '{"lights": 3}\n')
+    with pytest.raises(EnvlightsError, match=r"line 2"):
+        JsonlFollower(path).poll()
+
+
+def test_video_follower_gives_each_set_the_map_of_its_frame():
+    """LightStream in-process on synthetic:turn: every set comes with its own frame's map (the stream lags by
+    its delay), the sets carry the map's energy, and the source's end flushes the rest."""
+    from envlights.render.gl import VideoFollower
+    from envlights.video import open_source
+
+    spec = "synthetic:turn?frames=6&size=32x16"
+    frames = [f.envmap for f in open_source(spec)]
+    follower = VideoFollower(spec, n=8)
+    pairs = []
+    for _ in range(20):
+        pairs += follower.poll()
+        if follower.done:
+            break
+    assert follower.done and [ls.frame for ls, _ in pairs] == list(range(6))
+    for ls, env in pairs:
+        np.testing.assert_array_equal(env.rgb, frames[ls.frame].rgb)
+        np.testing.assert_allclose(ls.rgb.sum(axis=0), env.total_rgb, rtol=1e-5)
+    assert follower.poll() == []
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--follow", "--lights", "sets.json"], "--follow needs --lights FILE.jsonl"),
+    (["--follow"], "--follow needs --lights FILE.jsonl"),
+    (["--video", "synthetic:turn", "--lights", "x.jsonl"], "--video makes the lights"),
+    (["--video", "synthetic:turn", "--follow", "--lights", "x.jsonl"], "exclude each other"),
+])
+def test_view_live_options_are_checked_before_any_window(argv, message, capsys):
+    from envlights.cli import main
+
+    assert main(["view", "--scene", "spheres", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("envlights: error: ") and message in err and "\n" not in err
