@@ -280,3 +280,37 @@ def test_weak_lights_share_the_shadow_of_their_nearest_strong_light(gl):
                                rtol=0.01)
     for _, _, rr in results.values():
         rr.release()
+
+
+def test_weak_lights_glossy_lobes_share_the_shadow_too(gl):
+    """A glossy floor seen at the mirror angle of one strong light (behind the spheres) and 300 weak lights within
+    4 degrees of it: with shared shadows the sphere's shadow stays black, glossy highlight included, while the open
+    floor gets the same light as with unshadowed weak lights (the cluster lobes sum to the unshadowed lobe table);
+    unshadowed weak lights put their highlight into the shadow."""
+    rng = np.random.default_rng(8)
+    axis = np.array([0.15, 0.45, -0.88]) / np.linalg.norm([0.15, 0.45, -0.88])
+    jitter = rng.normal(size=(300, 3)) * np.radians(2.0)
+    d = np.vstack([axis, axis + jitter - (jitter @ axis)[:, None] * axis])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    lights = LightSet(d, np.full((301, 3), 2.0 / 301))
+    cam = SPHERES_CAM
+    results = {}
+    for mode in ("nearest", "none"):
+        r = gl.Renderer(gl.builtin_scene("spheres", glossiness=20.0, specular=0.5), cam, weak_shadows=mode,
+                        weak_res=64)
+        r.set_envmap(grey_map())
+        r.set_lights(lights, strong=1)
+        results[mode] = r.render()
+        ids, texel = r.ids.copy(), 2 * r.bounds[1] / r.shadows.tile
+        r.release()
+    rgb, plane, sphere, margin, cos, _ = trace_spheres(cam, one_light(axis, (2.0, 2.0, 2.0)))
+    floor = plane & (ids == 1)
+    deep = floor & (rgb[..., 0] == 0) & (margin > 2 * texel + 0.3)
+    open_floor = floor & (rgb[..., 0] > 0) & (margin > 2 * texel + 0.3)
+    assert deep.sum() > 20 and open_floor.sum() > 500
+    shared, unshadowed = results["nearest"], results["none"]
+    assert shared[deep].max() < 1e-6
+    # the weak lights' highlight is what unshadowed lights leave in the shadow: glossy, not only diffuse
+    diffuse_share = 0.8 / np.pi * lights.irradiance(np.array([[0.0, 1.0, 0.0]]))[0] * 300 / 301
+    assert np.median(unshadowed[deep][:, 0]) > 1.5 * diffuse_share[0]
+    np.testing.assert_allclose(shared[open_floor], unshadowed[open_floor], rtol=1e-3, atol=1e-6)

@@ -216,6 +216,11 @@ def gl_floors(rows) -> list[str]:
         if r is not None:
             out.append(f"{strong} strong + {weak} weak at 320x240, static scene under a changing map: "
                        f"{r['fps']:.1f} frames/s (floor {floor:g}): {'PASS' if r['fps'] >= floor else 'FAIL'}")
+    for r in rows:                  # the GPU floor (measured only where the rows are of that configuration)
+        if (r["width"], r["height"], r["weak"], r["case"]) == (1920, 1080, 0, "static scene, changing map") \
+                and r.get("shadowed", 0) >= 1000:
+            out.append(f"{r['shadowed']} shadowed lights at 1920x1080, static scene under a changing map: "
+                       f"{r['fps']:.1f} frames/s (GPU floor 60): {'PASS' if r['fps'] >= 60 else 'FAIL'}")
     return out
 
 

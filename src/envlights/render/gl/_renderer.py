@@ -393,6 +393,7 @@ class Renderer:
             self.weak.clusters.use(location=6)
         self._set(prog, {
             "atlas": 1, "g_pos": 2, "g_normal": 3, "g_material": 4, "eye": eye, "clusters": 6, "n_total": n,
+            "exponents": exps.tobytes(), "glossy_groups": self.weak.cluster_groups - 1 if clusters else 0,
             "weak_res": float(self.weak.res),
             "grid": (float(sh.cols), float(sh.rows)), "bias": self.bias, "tile_size": float(sh.tile)})
         if "Chunk" in prog:

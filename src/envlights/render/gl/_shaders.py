@@ -239,6 +239,8 @@ uniform vec2 bias;               // (constant, slope) in shadow-map texels
 uniform float tile_size;         // texels per tile side
 uniform vec3 eye;
 uniform int n_chunk;             // lights in this pass (the looped variant)
+uniform float exponents[16];     // the weak tables' Phong exponents (group g of the cluster array: exponents[g])
+uniform int glossy_groups;       // glossy layer groups of the cluster array (0: none)
 out vec4 colour;
 """ + OCTAHEDRAL + """
 void main() {
@@ -253,6 +255,13 @@ void main() {
 #endif
     vec4 mat = texelFetch(g_material, px, 0);
     vec3 r = reflect(normalize(p.xyz - eye), n);
+#if CLUSTERS && GLOSSY
+    // weak lights' Phong lobes sharing strong light k's shadow: G_k(r), layer base + k + group * n_total
+    vec2 ruv = (oct_encode(r) * weak_res + 1.0) / (weak_res + 2.0);
+    int group = 0;
+    for (int g = 1; g <= glossy_groups; ++g) if (exponents[g] == mat.w) group = g;
+    vec3 weak_spec = vec3(0.0);
+#endif
     vec3 diffuse = vec3(0.0);
     vec3 spec = vec3(0.0);
     float c, vis, tan_theta;
@@ -261,6 +270,9 @@ void main() {
     vec3 radiance = mat.rgb * (1.0 / 3.14159265358979) * diffuse;
 #if GLOSSY
     radiance += nrm.w * (mat.w + 1.0) / (2.0 * 3.14159265358979) * spec;
+#endif
+#if CLUSTERS && GLOSSY
+    radiance += nrm.w * weak_spec;
 #endif
     colour = vec4(radiance, 0.0);
 }
@@ -276,6 +288,10 @@ _LIGHT_BODY = """
     vis = (a.x == clamp(a.x, 0.0, 1.0) && a.y == clamp(a.y, 0.0, 1.0)) ? vis : 1.0;
 #if CLUSTERS
     if (base + %(K)s < n_total) diffuse += vis * textureLod(clusters, vec3(cuv, float(base + %(K)s)), 0.0).rgb;
+#endif
+#if CLUSTERS && GLOSSY
+    if (group > 0 && base + %(K)s < n_total)
+        weak_spec += vis * textureLod(clusters, vec3(ruv, float(base + %(K)s + group * n_total)), 0.0).rgb;
 #endif
     vis = (c > 0.0) ? vis : 0.0;
     diffuse += (max(c, 0.0) * vis) * L[%(B)d + 4].rgb;

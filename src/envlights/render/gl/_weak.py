@@ -12,8 +12,10 @@ over ~1/sqrt(s) rad, resolved by the table's ``res``).
 With strong lights, each weak light may instead **share the shadow of its nearest strong light** (the default of
 the renderer): its irradiance goes into that light's *cluster table* ``W_k(n)`` (one texture-array layer per
 strong light) and the shading pass adds ``V_k(x) W_k(n)`` -- the strong light's visibility at the pixel, looked
-up for any normal -- so the weak lights' share of the energy keeps (approximate) shadows; the glossy layers stay
-unshadowed.
+up for any normal -- so the weak lights' share of the energy keeps (approximate) shadows. Their glossy lobes share
+it the same way: for each Phong exponent s of the scene, layer group g of the cluster array holds
+``G_k(r) = (s + 1) / (2 pi) sum_{j nearest to k} max(0, r . d_j)^s rgb_j`` (layer ``g K + k``, group 0 the
+irradiance), and the shading pass adds ``specular V_k(x) G_k(r)``; the unshadowed glossy layers are then zero.
 
 The octahedral map folds the lower hemisphere over the corners (+y at the centre); its GLSL lives in
 :data:`._shaders.OCTAHEDRAL`, :func:`oct_decode` is the same map in numpy (for tests).
@@ -91,9 +93,11 @@ class WeakTables:
         self.texture = self.fbo = self.data = None
         self.count = 0
         self._basis = None          # (directions, clamped cosines (res^2, m) float32) of the last update
+        self._lobes = None          # (directions, exponents, [Phong lobe bases (res^2, m) float32]) of the last update
         self.clusters = None        # texture array: one cluster table per strong light (shared shadows)
         self.cluster_count = 0
         self.cluster_radius = np.zeros(0)
+        self.cluster_groups = 0     # layer groups of the cluster array: 1 (irradiance) + the glossy exponents
         self.texels = texel_directions(self.res)
 
     @property
@@ -171,6 +175,10 @@ class WeakTables:
         self.texture.write(irradiance.tobytes(), viewport=(0, 0, self.size, self.size))
         if not self.exponents:
             return
+        if clustered:                # the glossy lobes are in the cluster tables: the unshadowed layers are zero
+            zeros = np.zeros((self.size * len(self.exponents), self.size, 4), np.float32)
+            self.texture.write(zeros.tobytes(), viewport=(0, self.size, self.size, self.size * len(self.exponents)))
+            return
         self.fbo.use()
         ctx.viewport = (0, self.size, self.size, self.size * len(self.exponents))   # glossy layers only
         ctx.disable(ctx.DEPTH_TEST | ctx.BLEND)
@@ -189,6 +197,8 @@ class WeakTables:
         from scipy.sparse import csr_matrix
 
         k = len(strong)
+        lobes = self._lobe_bases(d)
+        groups = 1 + len(lobes)
         with _one_blas_thread():
             nearest = np.argmax(d @ strong.T, axis=1)
             cos = np.einsum("ij,ij->i", d, strong[nearest])
@@ -197,10 +207,13 @@ class WeakTables:
             cols = (3 * nearest[:, None] + np.arange(3)).ravel()
             rows = np.repeat(np.arange(len(d)), 3)
             spread = csr_matrix((c.ravel(), (rows, cols)), shape=(len(d), 3 * k))
-            tables = np.asarray(spread.T @ self._basis[1].T, dtype=np.float32)        # (3k, res^2)
+            out = np.zeros((groups, k, self.size * self.size, 4), np.float32)
+            for g, basis in enumerate([self._basis[1], *lobes]):
+                tables = np.asarray(spread.T @ basis.T, dtype=np.float32)            # (3k, res^2)
+                out[g, ..., :3] = tables.reshape(k, 3, -1).transpose(0, 2, 1)
         self.cluster_radius = radius
-        out = np.zeros((k, self.size * self.size, 4), np.float32)
-        out[..., :3] = tables.reshape(k, 3, -1).transpose(0, 2, 1)
+        self.cluster_groups = groups
+        k = groups * k               # layers: group g, strong light i at g K + i
         if self.clusters is None or self.clusters.size != (self.size, self.size, k):
             if self.clusters is not None:
                 self.clusters.release()
@@ -209,6 +222,18 @@ class WeakTables:
             self.clusters.filter = (LINEAR, LINEAR)
             self.clusters.repeat_x = self.clusters.repeat_y = False
         self.clusters.write(out.tobytes())
+
+    def _lobe_bases(self, d) -> list:
+        """``(s + 1) / (2 pi) max(0, r . d_j)^s`` at every texel and light, one array per exponent (kept while the
+        directions and exponents stay)."""
+        if not self.exponents:
+            return []
+        if (self._lobes is None or self._lobes[1] != self.exponents or self._lobes[0].shape != d.shape
+                or not np.array_equal(self._lobes[0], d)):
+            cos = np.maximum(self.texels.astype(np.float32) @ d.T, 0.0)
+            bases = [np.float32((s + 1.0) / (2.0 * np.pi)) * cos ** np.float32(s) for s in self.exponents]
+            self._lobes = (d.copy(), list(self.exponents), bases)
+        return self._lobes[2]
 
     def read(self) -> np.ndarray:
         """The tables as ``(layers, res + 2, res + 2, 3)`` float32 (row = octahedral v, column = u, with the
