@@ -149,3 +149,32 @@ def test_cli_render_with_a_cuts_file_and_auto_cuts(gl, sky, tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert err.startswith("envlights: error: ") and message in err and "\n" not in err, err
         assert not bad.exists()
+
+
+def test_cut_lights_share_their_nearest_strong_lights_shadow(gl, sky, cuts):
+    """One strong light (the sky's sun) beside the cuts: with shared shadows (the default) every cut light
+    shares that light's shadow, so the floor deep in a sphere's shadow is black and the open floor is as the
+    unshadowed cut render there; with weak_shadows='none' the cut lights light the shadow."""
+    from gl_helpers import trace_spheres, one_light
+
+    sun = np.array([0.5, np.sin(np.radians(35)), 0.6])
+    sun /= np.linalg.norm(sun)
+    strong = one_light(sun, (1.0, 1.0, 1.0))
+    cam = Camera(width=96, height=72)
+    out = {}
+    for mode in ("nearest", "none"):
+        r = gl.Renderer(gl.builtin_scene("spheres"), cam, weak_shadows=mode)
+        r.set_envmap(sky)
+        r.set_lights(strong)
+        r.set_cuts(cuts)
+        out[mode] = r.render()
+        ids, texel = r.ids.copy(), 2 * r.bounds[1] / r.shadows.tile
+        r.release()
+    rgb, plane, sphere, margin, cos, _ = trace_spheres(cam, strong)
+    floor = plane & (ids == 1)
+    deep = floor & (rgb[..., 0] == 0) & (margin > 2 * texel + 0.3)
+    open_floor = floor & (rgb[..., 0] > 0) & (margin > 2 * texel + 0.3)
+    assert deep.sum() > 20 and open_floor.sum() > 500
+    assert out["nearest"][deep].max() < 1e-6
+    assert out["none"][deep].min() > 0.01
+    np.testing.assert_allclose(out["nearest"][open_floor], out["none"][open_floor], rtol=1e-5, atol=1e-7)

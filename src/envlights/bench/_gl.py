@@ -11,8 +11,9 @@ concentrated light and progressive weak ones for the rest), in two cases:
 - **lights moved**: every shadow map is redrawn every frame as well (lights re-made from each frame move).
 
 :func:`gl_cuts_speed` times the angular cuts' pass (:mod:`envlights.render.gl._cutpass`) the same way: the cut
-lights' colours change every frame (uploaded: the "weak tables" column), alone or beside strong lights (cuts made
-from what :func:`envlights.lights.split_map` leaves them). ``upper=True`` makes the lights from the map's upper
+lights' colours change every frame (uploaded, with each light's nearest strong light: the "weak tables" column),
+alone (unshadowed) or beside strong lights (cuts made from what :func:`envlights.lights.split_map` leaves them;
+each cut light shares its nearest strong light's shadow). ``upper=True`` makes the lights from the map's upper
 hemisphere only, so that every one of them gets a shadow map (lights below the horizon are dropped under the
 floor): the configuration of the issue's GPU floor (1000 shadowed lights at 1920 x 1080).
 
@@ -127,15 +128,13 @@ def gl_cuts_speed(envmap, sizes=((320, 240),), strong_counts=(0, 72), frames: in
             samples = []
             for _ in range(timed):
                 c0 = time.process_time()
-                t0 = time.perf_counter()
                 cuts.rgb = base_rgb * rng.uniform(0.8, 1.25, (len(base_rgb), 1))
                 renderer.set_cuts(cuts)
                 renderer.set_lights(LightSet(lights.directions, lights.rgb * rng.uniform(0.8, 1.25, (len(lights), 1))))
-                upload = (time.perf_counter() - t0) * 1e3
                 renderer.render(read=False)
                 cpu = (time.process_time() - c0) * 1e3
                 t = renderer.times
-                samples.append((t.shadow, upload, t.shading, t.frame + upload, t.shadow_maps_drawn, cpu,
+                samples.append((t.shadow, t.weak, t.shading, t.frame, t.shadow_maps_drawn, cpu,
                                 t.extra.get("cuts_ms", 0.0)))
             cuts.rgb = base_rgb
             med = np.median(np.array(samples, float), axis=0)
@@ -202,8 +201,9 @@ def format_gl_speed(rows) -> str:
     return "\n".join(out)
 
 
-def gl_floors(rows) -> list[str]:
-    """The issue's llvmpipe floors, PASS/FAIL from the rows measured at 320 x 240."""
+def gl_floors(rows, software: bool = True) -> list[str]:
+    """The issue's floors, PASS/FAIL: llvmpipe's from the rows measured at 320 x 240; the GPU's (1000 shadowed
+    lights at 1920 x 1080) where such a row was measured on a GPU (``software=False``)."""
     def find(strong, weak, case):
         for r in rows:
             if (r["width"], r["height"], r["strong"], r["weak"], r["case"]) == (320, 240, strong, weak, case):
@@ -219,8 +219,10 @@ def gl_floors(rows) -> list[str]:
     for r in rows:                  # the GPU floor (measured only where the rows are of that configuration)
         if (r["width"], r["height"], r["weak"], r["case"]) == (1920, 1080, 0, "static scene, changing map") \
                 and r.get("shadowed", 0) >= 1000:
+            verdict = ("not judged: a software renderer, not a GPU" if software
+                       else "PASS" if r["fps"] >= 60 else "FAIL")
             out.append(f"{r['shadowed']} shadowed lights at 1920x1080, static scene under a changing map: "
-                       f"{r['fps']:.1f} frames/s (GPU floor 60): {'PASS' if r['fps'] >= 60 else 'FAIL'}")
+                       f"{r['fps']:.1f} frames/s (GPU floor 60): {verdict}")
     return out
 
 

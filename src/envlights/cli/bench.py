@@ -310,10 +310,14 @@ def cmd_bench_render_gl(args) -> int:
               "median ms a frame "
               f"({rows[0]['occluder_triangles']} occluder triangles"
               + ("; lights from the map's upper hemisphere" if args.gl_upper else "") + "; strong (with maps): "
-              "lights below the horizon are dropped under the floor; cuts rows: envlights.lights.angular_cuts "
-              "defaults, unshadowed, beside strong lights of the map's concentrated part)")
+              "lights below the horizon are dropped under the floor"
+              + ("; cuts rows: envlights.lights.angular_cuts defaults (unshadowed alone; beside strong lights of the "
+                 "map's concentrated part, each sharing its nearest strong light's shadow)" if args.gl_cuts else "")
+              + ")")
         print(format_gl_speed(rows))
-        for line in gl_floors(rows):
+        from ..render.gl import is_software
+
+        for line in gl_floors(rows, software=is_software()):
             print(line)
         if args.gl_sizes is not None or args.gl_counts is not None:
             print(f"load average after: {load_average()}")

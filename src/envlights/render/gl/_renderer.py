@@ -124,7 +124,8 @@ class Renderer:
         :data:`GPU_CHUNK` lights in a loop (GPUs). Default: unrolled on a software renderer.
     weak_shadows : {'nearest', 'none'}
         'nearest' (default): each weak light shares the shadow of its nearest strong light (its diffuse part;
-        see :mod:`._weak`); 'none': weak lights are unshadowed.
+        see :mod:`._weak`), and so does each cut light (:meth:`set_cuts`); 'none': weak and cut lights are
+        unshadowed.
     chunk : int, optional
         Lights a shading pass (default as ``unroll`` says; 1 = one pass per light, the brute-force baseline).
     ctx : moderngl.Context, optional
@@ -267,8 +268,9 @@ class Renderer:
 
     def set_cuts(self, cuts) -> None:
         """Angular cuts (:class:`envlights.lights.CutSet`, e.g. :func:`~envlights.lights.angular_cuts` or
-        :func:`~envlights.lights.load_cuts`): each fragment adds the unshadowed lights of its normal's cut
-        (:mod:`._cutpass`), on top of the strong and weak lights of :meth:`set_lights`. None: no cuts.
+        :func:`~envlights.lights.load_cuts`): each fragment adds the lights of its normal's cut (:mod:`._cutpass`),
+        on top of the strong and weak lights of :meth:`set_lights`, each sharing its nearest strong light's shadow
+        (``weak_shadows='nearest'``; unshadowed without strong lights or with 'none'). None: no cuts.
 
         The cut lists carry the map's energy in their caps: give strong lights beside them only when the cuts were
         made from what the strong lights leave (``envlights render --cuts auto --strong K``).
@@ -304,6 +306,7 @@ class Renderer:
             self.weak.update(d, c, strong=strong)
             self._weak_dirty = False
             ctx.finish()
+        self.cuts.prepare(self._strong_dirs if self.weak_shadows == "nearest" else None)   # uploads if changed
         t2 = time.perf_counter()
         self._shade()
         ctx.finish()
@@ -376,7 +379,7 @@ class Renderer:
         glossy = any(o.specular > 0 for o in self.objects)
         if self.cuts.count:         # added, no depth test (so no depth write: the base pass's key stays)
             t = time.perf_counter()
-            self.cuts.draw(glossy, eye, self._ground)
+            self.cuts.draw(glossy, eye, self._ground, shadows=self.shadows, bias=self.bias)
             ctx.finish()
             self.times_cuts = (time.perf_counter() - t) * 1e3
             ctx.enable(ctx.DEPTH_TEST)
