@@ -144,6 +144,7 @@ def test_video_follower_gives_each_set_the_map_of_its_frame():
     (["--follow"], "--follow needs --lights FILE.jsonl"),
     (["--video", "synthetic:turn", "--lights", "x.jsonl"], "--video makes the lights"),
     (["--video", "synthetic:turn", "--follow", "--lights", "x.jsonl"], "exclude each other"),
+    (["--video", "synthetic:turn", "--cuts", "auto"], "--cuts with --video"),
 ])
 def test_view_live_options_are_checked_before_any_window(argv, message, capsys):
     from envlights.cli import main

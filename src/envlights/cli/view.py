@@ -106,6 +106,8 @@ def check_live_options(args) -> None:
         raise EnvlightsError("--follow needs --lights FILE.jsonl (the file 'envlights video -o FILE.jsonl' writes)")
     if args.video and args.lights is not None:
         raise EnvlightsError("--video makes the lights: give it without --lights")
+    if args.video and args.cuts is not None:
+        raise EnvlightsError("--cuts with --video: the cuts would be of one map, not of each frame's")
     if (args.follow or args.video) and args.weak is not None:
         raise EnvlightsError("--weak applies to lights made from --env, not to live lights")
 
