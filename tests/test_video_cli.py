@@ -123,7 +123,7 @@ def test_static_video_gives_identical_lights_every_frame(tmp_path, capsys):
     frame = (y, np.full((8, 16), 512), np.full((8, 16), 512))
     path = tmp_path / "static.mkv"
     _write_yuv_video(path, [frame] * 6, trc=16)
-    for method in ("progressive", "accurate"):
+    for method in ("progressive", "accurate", "stable"):
         out = tmp_path / f"{method}.jsonl"
         code, stdout, err = _run(["video", path, "-n", 12, "--method", method, "--filter", "none", "-o", out], capsys)
         assert code == 0, err

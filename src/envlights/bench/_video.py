@@ -10,7 +10,8 @@ Every figure of issue 8's "What it must show" is measured here, on the synthetic
 * ``cross-fade`` -- city to forest and back.
 
 For each filter of :data:`envlights.temporal.FILTERS` on the default method, and for the baselines (the core's
-progressive frame by frame = "unfiltered sampling", per-frame median cut, warm-started accurate): flicker
+progressive frame by frame = "unfiltered sampling", per-frame median cut, warm-started accurate, the stable lights
+of :class:`envlights.temporal.StableLights`): flicker
 (:func:`envlights.metrics.flicker`, 128 shadow probes), mean error of the irradiance (256 normals), delay (frames
 the output lags the input) and the 99th percentile and maximum angle a light moves a step. Then the floors of the
 issue for the default filter, PASS or FAIL, and the speed on one core (threadpoolctl limit 1) and the memory over a
@@ -46,6 +47,7 @@ BASELINES = {
     "progressive, frame by frame (flow warp)": ("progressive", "none", {"warp": "flow"}),
     "median-cut, frame by frame (matched)": ("median-cut", "none", {}),
     "accurate, warm-started, frame by frame": ("accurate", "none", {}),
+    "stable lights (8 key lights), frame by frame": ("stable", "none", {}),
 }
 UNFILTERED = "progressive, frame by frame (cdf warp) = unfiltered"
 MEDIAN_CUT = "median-cut, frame by frame (matched)"

@@ -14,9 +14,9 @@ import time
 from pathlib import Path
 
 from ..errors import EnvlightsError
-from ..lights import COLOURS, METHODS
+from ..lights import COLOURS
 from ..sampling import DOMAINS, SEQUENCES
-from ..temporal import FILTERS, LightStream
+from ..temporal import FILTERS, STABLE_KEYS, STREAM_METHODS, LightStream
 from ..video import ON_ERROR, PRIMARIES, TRANSFERS, PreviewWriter, open_source
 from ._common import EPILOG, _positive_float, _positive_int, add_map_arguments, check_writable, source_files
 from .export import add_export_argument, check_exports, radiance_unit, run_exports
@@ -32,15 +32,18 @@ def add_parser(sub) -> None:
     s.add_argument("source", help="a folder of HDR frames (.exr, .hdr, .pfm), a glob, a video file, camera:N "
                                   "or synthetic:NAME[?key=value&...] (static, turn, moving-light, lamp, crossfade)")
     s.add_argument("-n", type=_positive_int, default=72, help="number of lights a frame (default 72)")
-    s.add_argument("--method", choices=list(METHODS),
-                   help="light method (default progressive: light k is sequence point k in every frame)")
+    s.add_argument("--method", choices=list(STREAM_METHODS),
+                   help="light method (default progressive: light k is sequence point k in every frame; stable: "
+                        "directions fixed on the first frame's lights, powers from each frame, a few key lights)")
     s.add_argument("--filter", choices=("default",) + tuple(FILTERS), default="default",
                    help="temporal filter of each light's direction and power (default: the stream's default)")
     s.add_argument("--warp", choices=("cdf", "flow"), help="progressive: the warp (cdf, or the smooth flow warp)")
     s.add_argument("--sequence", choices=SEQUENCES, help="progressive or accurate: the point sequence")
     s.add_argument("--colour", "--color", choices=COLOURS, help="progressive: colour of a light (simple, integration)")
     s.add_argument("--domain", choices=DOMAINS, help="sampling domain (default auto)")
-    s.add_argument("--iterations", type=_positive_int, help="accurate: Lloyd iterations a frame")
+    s.add_argument("--iterations", type=_positive_int, help="accurate, stable: Lloyd iterations a frame")
+    s.add_argument("--keys", type=int, metavar="K", help=f"stable: key lights that follow the concentrated light "
+                   f"(default {STABLE_KEYS}; 0 to n-1)")
     add_map_arguments(s)
     g = s.add_argument_group("video input")
     g.add_argument("--fps", type=_positive_float, help="frame rate (default: the source's; 22 for frames in files)")
@@ -64,9 +67,10 @@ def add_parser(sub) -> None:
 def _method_options(args) -> dict:
     method = args.method or "progressive"
     given = {"sequence": args.sequence, "colour": args.colour, "domain": args.domain,
-             "iterations": args.iterations, "warp": args.warp}
+             "iterations": args.iterations, "warp": args.warp, "keys": args.keys}
     allowed = {"progressive": {"sequence", "colour", "domain", "warp"},
-               "accurate": {"sequence", "domain", "iterations"}}.get(method, set())
+               "accurate": {"sequence", "domain", "iterations"},
+               "stable": {"iterations", "keys"}}.get(method, set())
     for key, value in given.items():
         if value is not None and key not in allowed:
             raise EnvlightsError(f"--{key} does not apply to --method {method}")

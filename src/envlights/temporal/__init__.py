@@ -4,6 +4,8 @@
   memory;
 - :class:`Tracker` -- each frame's raw lights in correspondence with the last frame's (progressive by
   construction, ``accurate`` warm-started, other methods matched by :func:`match_to`);
+- :class:`StableLights` -- ``method='stable'``: directions fixed on the first frame's reference set, powers
+  re-estimated every frame, a few tracked key lights for a sun;
 - filters with their state carried frame to frame (:data:`FILTERS`, :func:`make_filter`): the seed's FIR and
   IIR presets, ``'none'``, and the adaptive ``'one-euro'`` and ``'kalman'`` that filter directions on the sphere.
 """
@@ -11,7 +13,8 @@ from ._adaptive import KalmanFilter, OneEuroFilter
 from ._filters import FIR_TAPS, IIR_A, IIR_B, FIRFilter, IIRFilter, LightFilter, NoFilter
 from ._stream import ADAPTIVE, POWERS, LightStream, cell_powers
 from ._table import DEFAULT_FILTER, FILTER_CLASSES, FILTERS, make_filter
-from ._tracking import Tracker, match_to, reorder
+from ._stable import STABLE_KEYS, StableLights
+from ._tracking import STREAM_METHODS, Tracker, match_to, reorder
 
-__all__ = ["LightStream", "POWERS", "ADAPTIVE", "cell_powers", "OneEuroFilter", "KalmanFilter", "Tracker", "match_to", "reorder", "LightFilter", "NoFilter", "FIRFilter", "IIRFilter",
+__all__ = ["StableLights", "STABLE_KEYS", "STREAM_METHODS", "LightStream", "POWERS", "ADAPTIVE", "cell_powers", "OneEuroFilter", "KalmanFilter", "Tracker", "match_to", "reorder", "LightFilter", "NoFilter", "FIRFilter", "IIRFilter",
            "FIR_TAPS", "IIR_A", "IIR_B", "FILTERS", "FILTER_CLASSES", "DEFAULT_FILTER", "make_filter"]

@@ -4,6 +4,8 @@
   one :class:`~envlights.sampling.Sampler` kept and updated frame to frame;
 * ``accurate`` -- warm-started from the previous frame's lights (``init=``, 3 Lloyd iterations), so light k is
   the previous light k relaxed a little;
+* ``stable`` -- by construction: the reference lights never move and the key lights are warm-started
+  (:class:`~envlights.temporal.StableLights`);
 * any other method (``median-cut``, ``variance-min``, ``iid``, ``halton-latlong``) -- made afresh every frame,
   then matched to the previous frame's lights by the assignment of least total cost (Kuhn-Munkres / Jonker-
   Volgenant, :func:`scipy.optimize.linear_sum_assignment` [1]_): the cost of pairing new light i with old light j
@@ -22,6 +24,10 @@ import numpy as np
 from ..errors import EnvlightsError
 from ..lights import METHODS, LightSet, accurate, generate_lights, progressive
 from ..sampling import Sampler
+from ._stable import StableLights
+
+#: The methods a stream takes: every one of :data:`envlights.lights.METHODS`, and ``'stable'``.
+STREAM_METHODS = tuple(METHODS) + ("stable",)
 
 
 def match_to(previous: LightSet, current: LightSet, power_weight: float = 0.25) -> np.ndarray:
@@ -68,18 +74,19 @@ class Tracker:
     n : int
         Lights per frame.
     method : str
-        One of :data:`envlights.lights.METHODS`.
+        One of :data:`STREAM_METHODS`.
     **options
         Passed to the method. ``progressive`` also takes ``warp='flow'`` (default: the transport warp,
         :class:`~envlights.sampling.FlowSampler`, smooth from frame to frame) or ``'cdf'`` (the continuous
         inverse-CDF warp, :class:`~envlights.sampling.Sampler`, the core's frame-by-frame sampling) and the
         sampler's options (``domain``, ``resolution``, the flow's ``lock``, ``blur``, ...); matched methods take
-        ``power_weight`` (see :func:`match_to`).
+        ``power_weight`` (see :func:`match_to`); ``stable`` takes ``keys``, ``spread_deg``, ``width`` and ``iterations``
+        (:class:`~envlights.temporal.StableLights`).
     """
 
     def __init__(self, n: int, method: str = "progressive", **options):
-        if method not in METHODS:
-            raise EnvlightsError(f"unknown method '{method}' (expected one of {', '.join(METHODS)})")
+        if method not in STREAM_METHODS:
+            raise EnvlightsError(f"unknown method '{method}' (expected one of {', '.join(STREAM_METHODS)})")
         self.n = int(n)
         self.method = method
         self.options = dict(options)
@@ -88,6 +95,12 @@ class Tracker:
         self._sampler = None
         self._previous = None
         self._sampler_kw = {}
+        self._stable = None
+        if method == "stable":
+            try:
+                self._stable = StableLights(self.n, **self.options)
+            except TypeError as exc:
+                raise EnvlightsError(f"stable lights: {str(exc).split('() ')[-1]}") from None
         if method == "progressive":          # the sampler's options (domain, resolution, the flow's) go to it
             import inspect
 
@@ -116,6 +129,8 @@ class Tracker:
     def __call__(self, envmap) -> LightSet:
         if self.method == "progressive":
             lights = progressive(envmap, self.n, sampler=self._sampler_for(envmap), **self.options)
+        elif self.method == "stable":
+            lights = self._stable(envmap)
         elif self.method == "accurate":
             lights = accurate(envmap, self.n, init=self._previous, **self.options)
         else:
