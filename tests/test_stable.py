@@ -101,5 +101,15 @@ def test_cli_video_stable_with_keys(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and err.strip().startswith("envlights: error: --keys 12") and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "bad.jsonl").exists()
-    code = main(["video", "synthetic:turn?frames=4&width=64", "-n", "12", "--keys", "2", "-o", str(tmp_path / "b.jsonl")])
+    code = main(["video", "synthetic:turn?frames=4&width=64", "-n", "12", "--method", "progressive", "--keys", "2",
+                 "-o", str(tmp_path / "b.jsonl")])
     assert code == 2 and "--keys does not apply" in capsys.readouterr().err
+
+
+def test_the_default_stream_is_stable_lights_without_a_filter():
+    from envlights.temporal import DEFAULT_METHOD, default_filter
+
+    stream = LightStream(8)
+    assert stream.method == DEFAULT_METHOD == "stable" and stream.filter.name == default_filter("stable") == "none"
+    assert stream.power == "method" and stream.delay == 0
+    assert LightStream(8, "progressive").filter.name == "one-euro"

@@ -9,20 +9,21 @@ Every figure of issue 8's "What it must show" is measured here, on the synthetic
 * ``lamp`` -- a lamp switching on and off every 24 frames;
 * ``cross-fade`` -- city to forest and back.
 
-For each filter of :data:`envlights.temporal.FILTERS` on the default method, and for the baselines (the core's
-progressive frame by frame = "unfiltered sampling", per-frame median cut, warm-started accurate, the stable lights
-of :class:`envlights.temporal.StableLights`): flicker
-(:func:`envlights.metrics.flicker`, 128 shadow probes), mean error of the irradiance (256 normals), delay (frames
-the output lags the input) and the 99th percentile and maximum angle a light moves a step. Then the floors of the
-issue for the default filter, PASS or FAIL, and the speed on one core (threadpoolctl limit 1) and the memory over a
-10 000-frame stream.
+Rows: the default stream (what ``envlights video`` writes by default: the stable lights of
+:class:`envlights.temporal.StableLights`), each filter of :data:`envlights.temporal.FILTERS` on ``progressive``
+(flow warp), and the baselines (the core's progressive frame by frame = "unfiltered sampling", per-frame median
+cut, warm-started accurate, stable lights with 8 key lights). Columns: flicker (:func:`envlights.metrics.flicker`,
+128 shadow probes), mean error of the irradiance (256 normals), delay (frames the output lags the input) and the
+99th percentile and maximum angle a light moves a step. Then the floors of the issue for the default stream, PASS
+or FAIL, the light-motion floors for the smooth progressive stream too, the speed on one core (threadpoolctl
+limit 1) and the memory over a 10 000-frame stream.
 """
 from __future__ import annotations
 
 import time
 
 from ..metrics import video_scores, video_truth
-from ..temporal import DEFAULT_FILTER, FILTERS, LightStream
+from ..temporal import DEFAULT_FILTER, DEFAULT_METHOD, FILTERS, LightStream, default_filter
 from ._common import machine
 
 #: The sequences: name -> SyntheticSource options.
@@ -47,14 +48,19 @@ BASELINES = {
     "progressive, frame by frame (flow warp)": ("progressive", "none", {"warp": "flow"}),
     "median-cut, frame by frame (matched)": ("median-cut", "none", {}),
     "accurate, warm-started, frame by frame": ("accurate", "none", {}),
-    "stable lights (8 key lights), frame by frame": ("stable", "none", {}),
+    "stable lights + 8 key lights": ("stable", "none", {"keys": 8}),
 }
 UNFILTERED = "progressive, frame by frame (cdf warp) = unfiltered"
 MEDIAN_CUT = "median-cut, frame by frame (matched)"
 
 
+#: The smooth progressive stream (flow warp, one-euro): the floors on light motion are reported for it too.
+SMOOTH_PROGRESSIVE = f"progressive + {DEFAULT_FILTER}"
+
+
 def _configs(n, method):
-    rows = {f"{method} + {f}" + (" (default)" if f == DEFAULT_FILTER else ""): (method, f, {}) for f in FILTERS}
+    rows = {default_label(): (DEFAULT_METHOD, "default", {})}
+    rows.update({f"{method} + {f}": (method, f, {}) for f in FILTERS})
     rows.update(BASELINES)
     return rows
 
@@ -100,13 +106,15 @@ def quality_table(n: int = 64, frames: int = 240, method: str = "progressive", s
     return out
 
 
-def default_label(method="progressive"):
-    return f"{method} + {DEFAULT_FILTER} (default)"
+def default_label():
+    """The row of what ``envlights video`` writes by default."""
+    return f"{DEFAULT_METHOD} + {default_filter(DEFAULT_METHOD)} (default)"
 
 
-def floors(table, method="progressive") -> list[dict]:
-    """The issue's floors for the default filter, each with the measured value and PASS / FAIL."""
-    d = default_label(method)
+def floors(table) -> list[dict]:
+    """The issue's floors for the default stream, each with the measured value and PASS / FAIL; then the light
+    motion floors for the smooth progressive stream (flow warp, one-euro), which the issue asks to report too."""
+    d = default_label()
     rows = []
     for seq, res in table.items():
         got = res[d]
@@ -129,14 +137,23 @@ def floors(table, method="progressive") -> list[dict]:
                              ok=got["move_p99"] <= 1.0))
             rows.append(dict(floor=f"{seq}: no light move > 3 degrees", value=f"max {got['move_max']:.2f} deg",
                              ok=got["move_max"] <= 3.0))
+    for seq in TURNS:
+        got = table.get(seq, {}).get(SMOOTH_PROGRESSIVE)
+        if got is None:
+            continue
+        rows.append(dict(floor=f"{seq}, {SMOOTH_PROGRESSIVE} (flow warp): 99 % of light moves <= 1 degree",
+                         value=f"p99 {got['move_p99']:.2f} deg", ok=got["move_p99"] <= 1.0))
+        rows.append(dict(floor=f"{seq}, {SMOOTH_PROGRESSIVE} (flow warp): no light move > 3 degrees",
+                         value=f"max {got['move_max']:.2f} deg", ok=got["move_max"] <= 3.0))
     return rows
 
 
 # --------------------------------------------------------------------------------------------- speed and memory
 def speed(frames: int = 200, repeat: int = 3) -> list[dict]:
     """Frames a second on one core (threadpoolctl limit 1) of a 320 x 240 fish-eye stream: 72 progressive lights
-    with the default filter, and 64 ``accurate`` lights (warm-started, default filter). The frames are made
-    beforehand; the best of ``repeat`` runs of wall time (and the process's CPU time) after a warm-up run."""
+    (flow warp, one-euro: the issue's floor), 72 lights of the default stream (stable lights), and 64 ``accurate``
+    lights (warm-started, one-euro). The frames are made beforehand; the best of ``repeat`` runs of wall time (and
+    the process's CPU time) after a warm-up run (the first frame, which sets the stream up, is not timed)."""
     from threadpoolctl import threadpool_limits
 
     from ..video import SyntheticSource
@@ -144,7 +161,9 @@ def speed(frames: int = 200, repeat: int = 3) -> list[dict]:
     video = list(SyntheticSource("turn", frames=frames, projection="fisheye", width=320, height=240))
     rows = []
     with threadpool_limits(limits=1):
-        for what, n, method, floor in (("progressive", 72, "progressive", 200.0), ("accurate", 64, "accurate", 50.0)):
+        for what, n, method, floor in (("progressive", 72, "progressive", 200.0),
+                                       (f"{DEFAULT_METHOD} (default)", 72, DEFAULT_METHOD, 200.0),
+                                       ("accurate", 64, "accurate", 50.0)):
             walls, cpus = [], []
             for k in range(repeat + 1):
                 stream = LightStream(n, method)
@@ -158,7 +177,7 @@ def speed(frames: int = 200, repeat: int = 3) -> list[dict]:
                     cpus.append(time.process_time() - c)
             fps_wall = (len(video) - 1) / min(walls)
             fps_cpu = (len(video) - 1) / min(cpus)
-            rows.append(dict(what=f"320x240 fish-eye -> {n} {what} lights, {DEFAULT_FILTER}", fps=fps_wall,
+            rows.append(dict(what=f"320x240 fish-eye -> {n} {what} lights, {stream.filter.name}", fps=fps_wall,
                              fps_cpu=fps_cpu, floor=floor, ok=fps_wall >= floor))
     return rows
 
@@ -202,7 +221,7 @@ def format_table(table) -> str:
 
 
 def format_floors(rows) -> str:
-    lines = ["| floor (default filter) | measured | |", "|---|---|---|"]
+    lines = ["| floor (default stream) | measured | |", "|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['floor']} | {r['value']} | {'PASS' if r['ok'] else 'FAIL'} |")
     return "\n".join(lines)
@@ -223,7 +242,8 @@ def format_speed(rows, mem=None) -> str:
 def video_bench(n: int = 64, frames: int = 240, sequences=None, memory_frames: int = 10_000, progress=True) -> dict:
     """Everything ``envlights bench video`` prints, as a dict (tables, floors, speed, memory, machine)."""
     table = quality_table(n, frames, sequences=sequences, progress=progress)
-    result = {"machine": machine(), "n": n, "frames": frames, "default_filter": DEFAULT_FILTER, "table": table,
+    result = {"machine": machine(), "n": n, "frames": frames, "default_method": DEFAULT_METHOD,
+              "default_filter": default_filter(DEFAULT_METHOD), "table": table,
               "floors": floors(table), "speed": speed()}
     result["memory"] = memory(memory_frames) if memory_frames else None
     return result

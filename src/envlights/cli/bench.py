@@ -99,7 +99,7 @@ def add_parser(sub) -> None:
     v = bsub.add_parser("video", help="light streams on synthetic video: flicker, error, delay, motion, speed, memory",
                         description="Flicker (shadow probes), mean error, delay and light motion of every filter "
                                     "and of per-frame baselines on synthetic sequences made from city.exr; the "
-                                    "floors of the default filter (PASS/FAIL); speed on one core; memory over a "
+                                    "floors of the default stream (PASS/FAIL); speed on one core; memory over a "
                                     "long stream.")
     v.add_argument("-n", type=_positive_int, default=64, help="lights per frame for the quality table (default 64)")
     v.add_argument("--frames", type=_positive_int, default=240, help="frames a sequence (default 240)")
@@ -307,10 +307,10 @@ def cmd_bench_video(args) -> int:
         raise EnvlightsError(f"--memory-frames {args.memory_frames}: must be >= 0")
     with OutputPlan({"--json": args.json}):
         res = video_bench(args.n, args.frames, seqs, args.memory_frames, progress=not args.quiet)
-        print(f"envlights bench video -- n = {args.n}, {args.frames} frames a sequence (22 fps), default filter "
-              f"'{res['default_filter']}' -- {res['machine']}")
+        print(f"envlights bench video -- n = {args.n}, {args.frames} frames a sequence (22 fps), default stream "
+              f"'{res['default_method']}' with filter '{res['default_filter']}' -- {res['machine']}")
         print(format_table(res["table"]))
-        print("\nfloors of issue 8 for the default filter (unfiltered = the core's progressive frame by frame)")
+        print("\nfloors of issue 8 for the default stream (unfiltered = the core's progressive frame by frame)")
         print(format_floors(res["floors"]))
         print("\nspeed (threadpoolctl: one thread) and memory")
         print(format_speed(res["speed"], res["memory"]))

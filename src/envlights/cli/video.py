@@ -16,7 +16,7 @@ from pathlib import Path
 from ..errors import EnvlightsError
 from ..lights import COLOURS
 from ..sampling import DOMAINS, SEQUENCES
-from ..temporal import FILTERS, STABLE_KEYS, STREAM_METHODS, LightStream
+from ..temporal import DEFAULT_METHOD, FILTERS, STABLE_KEYS, STREAM_METHODS, LightStream
 from ..video import ON_ERROR, PRIMARIES, TRANSFERS, PreviewWriter, open_source
 from ._common import EPILOG, _positive_float, _positive_int, add_map_arguments, check_writable, source_files
 from .export import add_export_argument, check_exports, radiance_unit, run_exports
@@ -33,10 +33,12 @@ def add_parser(sub) -> None:
                                   "or synthetic:NAME[?key=value&...] (static, turn, moving-light, lamp, crossfade)")
     s.add_argument("-n", type=_positive_int, default=72, help="number of lights a frame (default 72)")
     s.add_argument("--method", choices=list(STREAM_METHODS),
-                   help="light method (default progressive: light k is sequence point k in every frame; stable: "
-                        "directions fixed on the first frame's lights, powers from each frame, a few key lights)")
+                   help=f"light method (default {DEFAULT_METHOD}: the first frame's accurate lights, their directions "
+                        f"fixed and their powers from every frame; progressive: light k is sequence point k in "
+                        f"every frame)")
     s.add_argument("--filter", choices=("default",) + tuple(FILTERS), default="default",
-                   help="temporal filter of each light's direction and power (default: the stream's default)")
+                   help="temporal filter of each light's direction and power (default: none for stable lights, "
+                        "one-euro for the other methods)")
     s.add_argument("--warp", choices=("cdf", "flow"), help="progressive: the warp (cdf, or the smooth flow warp)")
     s.add_argument("--sequence", choices=SEQUENCES, help="progressive or accurate: the point sequence")
     s.add_argument("--colour", "--color", choices=COLOURS, help="progressive: colour of a light (simple, integration)")
@@ -65,7 +67,7 @@ def add_parser(sub) -> None:
 
 
 def _method_options(args) -> dict:
-    method = args.method or "progressive"
+    method = args.method or DEFAULT_METHOD
     given = {"sequence": args.sequence, "colour": args.colour, "domain": args.domain,
              "iterations": args.iterations, "warp": args.warp, "keys": args.keys}
     allowed = {"progressive": {"sequence", "colour", "domain", "warp"},

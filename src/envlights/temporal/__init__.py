@@ -11,10 +11,10 @@
 """
 from ._adaptive import KalmanFilter, OneEuroFilter
 from ._filters import FIR_TAPS, IIR_A, IIR_B, FIRFilter, IIRFilter, LightFilter, NoFilter
-from ._stream import ADAPTIVE, POWERS, LightStream, cell_powers
+from ._stream import ADAPTIVE, DEFAULT_METHOD, POWERS, LightStream, cell_powers, default_filter
 from ._table import DEFAULT_FILTER, FILTER_CLASSES, FILTERS, make_filter
-from ._stable import STABLE_KEYS, StableLights
+from ._stable import STABLE_KEYS, STABLE_WIDTH, StableLights
 from ._tracking import STREAM_METHODS, Tracker, match_to, reorder
 
-__all__ = ["StableLights", "STABLE_KEYS", "STREAM_METHODS", "LightStream", "POWERS", "ADAPTIVE", "cell_powers", "OneEuroFilter", "KalmanFilter", "Tracker", "match_to", "reorder", "LightFilter", "NoFilter", "FIRFilter", "IIRFilter",
+__all__ = ["StableLights", "STABLE_KEYS", "STABLE_WIDTH", "DEFAULT_METHOD", "default_filter", "STREAM_METHODS", "LightStream", "POWERS", "ADAPTIVE", "cell_powers", "OneEuroFilter", "KalmanFilter", "Tracker", "match_to", "reorder", "LightFilter", "NoFilter", "FIRFilter", "IIRFilter",
            "FIR_TAPS", "IIR_A", "IIR_B", "FILTERS", "FILTER_CLASSES", "DEFAULT_FILTER", "make_filter"]

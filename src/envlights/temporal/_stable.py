@@ -33,8 +33,11 @@ from ..lights import LightSet, accurate
 from ..lights._split import SPREAD_DEG, split_map, split_threshold
 from ._powers import cell_powers
 
-#: Key lights of a stable stream by default.
-STABLE_KEYS = 8
+#: Key lights of a stable stream by default (none: every light fixed; see the module doc for what keys cost).
+STABLE_KEYS = 0
+
+#: Degrees: the soft band about each cell's bisector over which a pixel's energy passes from one light to the next.
+STABLE_WIDTH = 12.0
 
 
 class StableLights:
@@ -45,17 +48,19 @@ class StableLights:
     n : int
         Lights a frame.
     keys : int
-        Key lights (0 to ``n - 1``; default :data:`STABLE_KEYS`, or ``n - 1`` where ``n`` is smaller).
+        Key lights (0 to ``n - 1``; default :data:`STABLE_KEYS`).
     spread_deg : float
         Half-angle of the cones the key lights' strong part covers (default 3 degrees, as the strong / weak split).
     width : float
-        Degrees: the soft band of the cells the powers are integrated over (:func:`cell_powers`).
+        Degrees: the soft band of the cells the powers are integrated over (:func:`cell_powers`; default
+        :data:`STABLE_WIDTH`): a bright source moving between two fixed lights hands its power from one to the
+        other over this band, instead of at the bisector.
     iterations : int, optional
         Lloyd iterations of a key-light frame (default: ``accurate``'s warm start, 3).
     """
 
-    def __init__(self, n: int, keys: int | None = None, spread_deg: float = SPREAD_DEG, width: float = 2.0,
-                 iterations: int | None = None):
+    def __init__(self, n: int, keys: int | None = None, spread_deg: float = SPREAD_DEG,
+                 width: float = STABLE_WIDTH, iterations: int | None = None):
         self.n = int(n)
         k = min(STABLE_KEYS, self.n - 1) if keys is None else keys
         try:
@@ -64,6 +69,8 @@ class StableLights:
             raise EnvlightsError(f"--keys {k!r}: must be an integer") from None
         if k_int != k or not 0 <= k_int < self.n:
             raise EnvlightsError(f"--keys {k}: must be an integer from 0 to {self.n - 1} (fewer than the lights)")
+        if not 0 <= width <= 90:
+            raise EnvlightsError(f"stable lights: cell band {width}: must be an angle from 0 to 90 degrees")
         if not spread_deg > 0:
             raise EnvlightsError(f"stable lights: spread {spread_deg}: must be a positive angle in degrees")
         self.keys, self.spread_deg, self.width, self.iterations = k_int, float(spread_deg), float(width), iterations

@@ -8,7 +8,7 @@ import numpy as np
 from ..errors import EnvlightsError
 from ..lights import LightSet
 from ._powers import cell_powers, density_powers
-from ._table import make_filter
+from ._table import DEFAULT_FILTER, make_filter
 from ._tracking import Tracker
 
 #: How a filtered set's rgb are made: 'method' -- the method's rgb, filtered with the directions and rescaled to
@@ -22,6 +22,15 @@ POWERS = ("method", "cells", "density")
 
 #: The filters whose stream uses ``power='cells'`` under ``power='auto'``.
 ADAPTIVE = ("one-euro", "kalman")
+
+#: The method of a stream (and of ``envlights video``) by default: stable lights (:class:`StableLights`).
+DEFAULT_METHOD = "stable"
+
+
+def default_filter(method: str) -> str:
+    """What ``filter='default'`` means for ``method``: ``'none'`` for stable lights (their directions do not move
+    and their powers are each frame's own), :data:`~envlights.temporal.DEFAULT_FILTER` for the others."""
+    return "none" if method == "stable" else DEFAULT_FILTER
 
 
 class LightStream:
@@ -39,18 +48,20 @@ class LightStream:
     n : int
         Lights per frame.
     method : str
-        Light method (:data:`envlights.lights.METHODS`), default ``'progressive'``.
+        Light method (:data:`~envlights.temporal.STREAM_METHODS`), default :data:`DEFAULT_METHOD` (``'stable'``).
     filter : str or LightFilter
-        A name of :data:`envlights.temporal.FILTERS`, ``'default'`` (:data:`~envlights.temporal.DEFAULT_FILTER`)
-        or a :class:`~envlights.temporal.LightFilter`.
+        A name of :data:`envlights.temporal.FILTERS`, ``'default'`` (:func:`default_filter`: ``'none'`` for
+        stable lights, :data:`~envlights.temporal.DEFAULT_FILTER` for the others) or a
+        :class:`~envlights.temporal.LightFilter`.
     filter_options : dict, optional
         Keyword arguments of the filter's class.
     power : {'auto', 'method', 'cells', 'density'}
         How the output rgb are made (:data:`POWERS`): 'cells' and 'density' re-estimate each filtered light's
         power on the frame it belongs to (the directions are filtered, the powers follow the map); 'method'
-        filters the method's own rgb with the directions. 'auto' (default): for the adaptive filters
-        (:data:`ADAPTIVE`) 'density' with the flow warp and 'cells' otherwise; 'method' for the others (the seed's
-        recipe; frame by frame as the method makes them).
+        filters the method's own rgb with the directions. 'auto' (default): 'method' for stable lights (their
+        powers are already each frame's cells); for the adaptive filters (:data:`ADAPTIVE`) 'density' with the
+        flow warp and 'cells' otherwise; 'method' for the others (the seed's recipe; frame by frame as the method
+        makes them).
     **method_options
         Passed to :class:`~envlights.temporal.Tracker` and the method (``sequence=``, ``warp=``, ...).
 
@@ -71,16 +82,17 @@ class LightStream:
     ...     write(lights)
     """
 
-    def __init__(self, n: int, method: str = "progressive", filter="default", filter_options=None,
+    def __init__(self, n: int, method: str = DEFAULT_METHOD, filter="default", filter_options=None,
                  power: str = "auto", **method_options):
         self.n = int(n)
         if self.n < 1:
             raise EnvlightsError(f"number of lights must be a positive integer, got {n!r}")
         self.method = method
-        self.filter = make_filter(filter, **(filter_options or {}))
+        spec = default_filter(method) if isinstance(filter, str) and filter == "default" else filter
+        self.filter = make_filter(spec, **(filter_options or {}))
         self.tracker = Tracker(self.n, method, **method_options)
         if power == "auto":
-            power = "method" if self.filter.name not in ADAPTIVE else \
+            power = "method" if self.filter.name not in ADAPTIVE or method == "stable" else \
                 "density" if self.tracker.warp == "flow" else "cells"
         if power not in POWERS:
             raise EnvlightsError(f"unknown power estimate '{power}' (expected auto or one of {', '.join(POWERS)})")
