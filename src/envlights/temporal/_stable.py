@@ -30,6 +30,8 @@ import numpy as np
 
 from ..errors import EnvlightsError
 from ..lights import LightSet, accurate
+from ..lights._fit import FIT_NORMALS, fit_powers, fitting_normals
+from ..lights._mapint import map_irradiance
 from ..lights._split import SPREAD_DEG, split_map, split_threshold
 from ._powers import cell_powers
 
@@ -57,10 +59,14 @@ class StableLights:
         other over this band, instead of at the bisector.
     iterations : int, optional
         Lloyd iterations of a key-light frame (default: ``accurate``'s warm start, 3).
+    fit : bool
+        Fit the powers to the frame's irradiance on :data:`~envlights.lights._fit.FIT_NORMALS` normals, as
+        ``accurate`` does (a smooth degree-2 correction of the cell powers, energy kept; default True): the
+        irradiance error of a fixed set under a light that moved away from where the set was made halves.
     """
 
     def __init__(self, n: int, keys: int | None = None, spread_deg: float = SPREAD_DEG,
-                 width: float = STABLE_WIDTH, iterations: int | None = None):
+                 width: float = STABLE_WIDTH, iterations: int | None = None, fit: bool = True):
         self.n = int(n)
         k = min(STABLE_KEYS, self.n - 1) if keys is None else keys
         try:
@@ -74,6 +80,8 @@ class StableLights:
         if not spread_deg > 0:
             raise EnvlightsError(f"stable lights: spread {spread_deg}: must be a positive angle in degrees")
         self.keys, self.spread_deg, self.width, self.iterations = k_int, float(spread_deg), float(width), iterations
+        self.fit = bool(fit)
+        self._normals = fitting_normals(FIT_NORMALS) if self.fit else None
         self.reference = None
         self._keys = None
 
@@ -92,6 +100,9 @@ class StableLights:
             self.reference = accurate(envmap, self.n - self.keys).directions.copy()
         d = self.reference if not self.keys else np.concatenate([self._key_lights(envmap), self.reference])
         rgb, sa = cell_powers(envmap, d, width=self.width)
+        if self.fit:                       # one luminance correction, each light keeping its cell's colour
+            rgb = fit_powers(d, rgb, envmap.total_rgb, self._normals,
+                             map_irradiance(envmap, self._normals, lum=True))
         rgb *= np.where(rgb.sum(axis=0) > 0, envmap.total_rgb / np.where(rgb.sum(axis=0) > 0, rgb.sum(axis=0),
                                                                           1.0), 0.0)
         return LightSet(d, rgb, sa, envmap.total_rgb, "stable", envmap.name, None,
