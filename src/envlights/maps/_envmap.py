@@ -102,8 +102,8 @@ class EnvMap:
         for key in ("source_shape", "solid_angles"):      # independent of the rotation
             if key in self.__dict__:
                 out.__dict__[key] = self.__dict__[key]
-        if self.__dict__.get("working", self) is not self:        # the reduction does not depend on the rotation
-            out.__dict__["working"] = self.working.rotated(rotation)
+        if self.__dict__.get("_working", self) is not self:        # the reduction does not depend on the rotation
+            out.__dict__["_working"] = self.working.rotated(rotation)
         return out
 
     def with_rgb(self, rgb) -> "EnvMap":
@@ -121,7 +121,7 @@ class EnvMap:
         for key in _GEOMETRY + ("source_shape",):
             if key in self.__dict__:
                 out.__dict__[key] = self.__dict__[key]
-        if self.__dict__.get("working", self) is not self:        # its working map will share the old one's
+        if self.__dict__.get("_working", self) is not self:        # its working map will share the old one's
             out._working_template = self.working
         return out
 
@@ -151,15 +151,25 @@ class EnvMap:
             out.__dict__["solid_angles"] = sa
         return out
 
-    @cached_property
+    @property
     def working(self) -> "EnvMap":
-        """The map the samplers read: :meth:`reduced` to :attr:`WORKING_PIXELS` (``self`` for a map that small)."""
+        """The map the samplers read: :meth:`reduced` to :attr:`WORKING_PIXELS` (``self`` for a map that small).
+
+        A reduced map is made once and kept; ``self`` is not stored in ``self`` (that reference cycle would keep
+        every video frame alive until the cyclic garbage collector ran: memory growing with the frame rate)."""
+        out = self.__dict__.get("_working")
+        if out is not None:
+            return out
         out = self.reduced(self.WORKING_PIXELS)
+        if out is self:
+            self.__dict__.pop("_working_template", None)
+            return self
         template = self.__dict__.pop("_working_template", None)
         if template is not None and out is not self and template.shape == out.shape:
             for key in _GEOMETRY:              # a new video frame: the reduced geometry is the same
                 if key in template.__dict__:
                     out.__dict__.setdefault(key, template.__dict__[key])
+        self.__dict__["_working"] = out
         return out
 
     # ----------------------------------------------------------------------------------------- geometry
