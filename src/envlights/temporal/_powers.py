@@ -104,9 +104,22 @@ def cell_powers(envmap, directions, width: float = 2.0, max_points: int = 16384)
     solid_angle : ndarray (n,)
         Each (soft) cell's solid angle.
     """
+    centre, e_rgb, block_sa = block_energies(envmap, max_points)
+    return soft_cell_powers(centre, e_rgb, block_sa, directions, width)
+
+
+def block_energies(envmap, max_points: int = 16384):
+    """The map's lit pixels merged into blocks (see :func:`cell_powers`): block directions ``(B, 3)`` (their
+    solid-angle centroids; cached per map geometry), energies ``integral L dw`` ``(B, 3)`` and solid angles
+    ``(B,)``."""
     lit, inverse, nb, sa_lit, centre, block_sa = _geometry(envmap, max_points)
     e = envmap.rgb.reshape(-1, 3)[lit].astype(np.float64) * sa_lit[:, None]
     e_rgb = np.ascontiguousarray(np.stack([np.bincount(inverse, e[:, c], nb) for c in range(3)], axis=1))
+    return centre, e_rgb, block_sa
+
+
+def soft_cell_powers(centre, e_rgb, block_sa, directions, width: float = 2.0):
+    """rgb ``(n, 3)`` and solid angle ``(n,)`` of each direction's soft cell over blocks (:func:`block_energies`)."""
     n = len(directions)
     rgb = np.zeros((n, 3))
     omega = np.zeros(n)

@@ -1,28 +1,46 @@
-"""Stable lights for video: directions fixed on a reference set, powers re-estimated every frame, a few key lights.
+"""Stable lights for video, the default stream: directions fixed on a reference set, powers from every frame.
 
-One of the designs issue 8 lists: most lights never move, so their shadows cannot flicker by motion and the
-shadow maps of static geometry stay valid from frame to frame; only their powers follow the map. A few *key
-lights* follow the concentrated light (a sun, a lamp) the fixed set cannot place:
+One of the designs issue 8 lists, and the one ``envlights video`` writes by default. A light that does not move
+cannot make a shadow jump, and the shadow maps of static geometry stay valid from frame to frame; only the
+powers follow the map:
 
-* the **reference set**: the first frame's :func:`~envlights.lights.accurate` lights, ``n - keys`` of them,
-  whose directions are kept for the whole stream;
-* the **key lights**: ``keys`` lights of the map's *strong part* (what every pixel holds above the radiance
-  ``tau`` at which the brighter pixels cover ``keys`` cones of ``spread_deg``, as
-  :func:`envlights.lights.strong_weak` splits a map), made by ``accurate`` warm-started from the previous frame
-  (3 Lloyd iterations: light k of this frame is light k of the last, moved a little);
-* **powers**: every light's soft Voronoi cell of the whole map (:func:`~envlights.temporal.cell_powers`), so each
-  set carries the map's energy exactly and a lamp switching on reaches the lights at once.
+* the **reference set**: the first frame's :func:`~envlights.lights.accurate` lights (Lloyd on the luminance, so
+  the cells are compact where the light is), kept for the whole stream;
+* **powers**: each light's soft Voronoi cell of the frame, ``integral L dw`` over the pixels (merged into at most
+  16384 blocks), a pixel near the bisector of its two nearest lights shared between them across a band of
+  :data:`STABLE_WIDTH` degrees (:func:`~envlights.temporal.cell_powers`): a bright source moving between two
+  lights hands its power from one to the other over the band instead of at once; then, with ``fit``, the smooth
+  degree-2 power correction that ``accurate`` fits to the frame's irradiance (on :data:`STABLE_FIT_NORMALS`
+  normals, energy kept), which halves the irradiance error once the lighting has moved away from where the set
+  was made. Each set carries the frame's energy exactly; a lamp switching on reaches the lights at once;
+* optional **key lights** (``keys``, default 0): lights of the map's *strong part* (what every pixel holds above
+  the radiance at which the brighter pixels cover ``keys`` cones of ``spread_deg``, as
+  :func:`envlights.lights.strong_weak` splits a map), ``accurate`` warm-started from the previous frame, placed
+  first. They lower the mean error (a sun gets lights of its own wherever it goes) but move, and moving lights
+  flicker: with 8 key lights the flicker under a moving light is 2.5 times that of the fixed set.
 
-Measured with ``envlights bench video`` (n = 64, 8 key lights, no filter; docs/guide/temporal.md): a third of
-median cut's flicker on the lamp, 0.7 of unfiltered sampling on a turn with light moves p99 under 1 degree, the
-smallest mean error of the streams, but twice the flicker of unfiltered sampling under a bright moving light (8
-key lights carry it in larger steps than the 32 equal-power lights of progressive sampling), and about 12 ms a
-frame on 256 x 128 (the warm-started Lloyd on the strong part). Not the default for those two reasons.
+Why fixed. The flicker metric (shadow probes, :func:`envlights.metrics.flicker`) counts every light that crosses
+an occluder's edge. Measured while choosing this design (``envlights bench video``, n = 64): every kind of motion
+we tried raised it -- the flow warp's lights (the background ones, re-routed as a bright light moves elsewhere,
+carry most of it), warm-started Lloyd, Lloyd steps limited to 0.05 degrees a frame (x2), a deadband on the Lloyd
+moves, re-anchoring the set when its fit error grew (one re-anchoring raised a sequence's flicker by 70 %). The
+choice of the fixed set matters: the first frame's ``accurate`` lights gave a third of the static flicker of a
+Fibonacci lattice or of the first frame's flow-warp lights, and luminance weights (not tempered or squared). The
+cell band: 12 degrees lowered the flicker under a moving light by 17 % against 2 degrees, with the static one
+unchanged (it rises beyond about 16).
+
+Limits. The set is made for the first frame: a scene that changes for good (the camera turned far, a sun moved
+across the sky) keeps lights placed for where the light was, and the error grows (under a light crossing the
+studio map, 1.36 times that of unfiltered sampling, against 0.3 - 0.6 on the other maps); restart the stream
+(a new :class:`LightStream`) where a scene cuts. A sun moving between fixed lights is shared between them: its
+shadow fades from one light's direction to the next instead of moving.
 
 References
 ----------
 .. [1] V. Havran, M. Smyk, G. Krawczyk, K. Myszkowski, H.-P. Seidel, "Interactive system for dynamic scene
    lighting using captured video environment maps", EGSR 2005 (the strong / weak split of the lighting).
+.. [2] Q. Du, V. Faber, M. Gunzburger, "Centroidal Voronoi tessellations: applications and algorithms", SIAM Review
+   41(4), 1999.
 """
 from __future__ import annotations
 
@@ -30,13 +48,17 @@ import numpy as np
 
 from ..errors import EnvlightsError
 from ..lights import LightSet, accurate
-from ..lights._fit import FIT_NORMALS, fit_powers, fitting_normals
-from ..lights._mapint import map_irradiance
+from ..lights._fit import fit_powers, fitting_normals
+from ..colour import LUMINANCE
 from ..lights._split import SPREAD_DEG, split_map, split_threshold
-from ._powers import cell_powers
+from ._powers import block_energies, soft_cell_powers
 
 #: Key lights of a stable stream by default (none: every light fixed; see the module doc for what keys cost).
 STABLE_KEYS = 0
+
+#: Normals the powers are fitted on each frame: the correction has 9 terms; 128 normals fit it as well as
+#: ``accurate``'s 512 do (flicker and error equal to 2 digits in ``envlights bench video``) at a quarter of the cost.
+STABLE_FIT_NORMALS = 128
 
 #: Degrees: the soft band about each cell's bisector over which a pixel's energy passes from one light to the next.
 STABLE_WIDTH = 12.0
@@ -60,7 +82,7 @@ class StableLights:
     iterations : int, optional
         Lloyd iterations of a key-light frame (default: ``accurate``'s warm start, 3).
     fit : bool
-        Fit the powers to the frame's irradiance on :data:`~envlights.lights._fit.FIT_NORMALS` normals, as
+        Fit the powers to the frame's irradiance on :data:`STABLE_FIT_NORMALS` normals, as
         ``accurate`` does (a smooth degree-2 correction of the cell powers, energy kept; default True): the
         irradiance error of a fixed set under a light that moved away from where the set was made halves.
     """
@@ -81,9 +103,10 @@ class StableLights:
             raise EnvlightsError(f"stable lights: spread {spread_deg}: must be a positive angle in degrees")
         self.keys, self.spread_deg, self.width, self.iterations = k_int, float(spread_deg), float(width), iterations
         self.fit = bool(fit)
-        self._normals = fitting_normals(FIT_NORMALS) if self.fit else None
+        self._normals = fitting_normals(STABLE_FIT_NORMALS) if self.fit else None
         self.reference = None
         self._keys = None
+        self._cos = None                   # (key, max(0, normals . blocks)) for the fit's target, per geometry
 
     def _key_lights(self, envmap) -> np.ndarray:
         """Directions ``(keys, 3)`` of the key lights of this frame, warm-started from the last frame's."""
@@ -95,14 +118,22 @@ class StableLights:
         self._keys = accurate(strong, self.keys, init=self._keys, **opts)
         return self._keys.directions
 
+    def _irradiance(self, envmap, centre, e_rgb) -> np.ndarray:
+        """The frame's irradiance luminance on the fitting normals: the point rule over the pixel blocks the cells
+        are made of, ``sum_b max(0, n . c_b) Y_b`` (the clamped cosines kept while the geometry stays)."""
+        key = (envmap.projection, envmap.shape, envmap.rotation.tobytes())
+        if self._cos is None or self._cos[0] != key:
+            self._cos = (key, np.maximum(self._normals @ centre.T, 0.0).astype(np.float32))
+        return (self._cos[1] @ (e_rgb @ LUMINANCE).astype(np.float32)).astype(np.float64)
+
     def __call__(self, envmap) -> LightSet:
         if self.reference is None:
             self.reference = accurate(envmap, self.n - self.keys).directions.copy()
         d = self.reference if not self.keys else np.concatenate([self._key_lights(envmap), self.reference])
-        rgb, sa = cell_powers(envmap, d, width=self.width)
+        centre, e_rgb, block_sa = block_energies(envmap)
+        rgb, sa = soft_cell_powers(centre, e_rgb, block_sa, d, width=self.width)
         if self.fit:                       # one luminance correction, each light keeping its cell's colour
-            rgb = fit_powers(d, rgb, envmap.total_rgb, self._normals,
-                             map_irradiance(envmap, self._normals, lum=True))
+            rgb = fit_powers(d, rgb, envmap.total_rgb, self._normals, self._irradiance(envmap, centre, e_rgb))
         rgb *= np.where(rgb.sum(axis=0) > 0, envmap.total_rgb / np.where(rgb.sum(axis=0) > 0, rgb.sum(axis=0),
                                                                           1.0), 0.0)
         return LightSet(d, rgb, sa, envmap.total_rgb, "stable", envmap.name, None,
