@@ -212,13 +212,31 @@ def run_batch(inputs, outdir, n: int, method: str = "accurate", *, options=None,
     if tasks:
         _execute(tasks, summary, manifest, outdir, exports, scale, scheduler, workers, sequential, progress,
                  on_result, timeout)
-    for item_outputs in summary.done.values():                   # temporary files of tasks killed midway
-        for p in map(Path, item_outputs):
-            stale = p.with_name(f".{p.stem}.tmp{p.suffix}")
-            if stale.exists():
-                stale.unlink()
+    _remove_stale_temporaries(summary.done.values())
+
     summary.seconds = time.perf_counter() - t0
     return summary
+
+
+def _remove_stale_temporaries(outputs_per_item) -> None:
+    """Remove the temporary files a task killed midway (SIGKILL, a lost worker) left beside its outputs: the names
+    the output path gives them (``.NAME.XXXXXXXX.tmp.EXT``, :mod:`envlights.io._files`). Called once every task has
+    ended, so no writer is still using one."""
+    from ..io._files import _temp_affixes
+
+    for item_outputs in outputs_per_item:
+        for p in map(Path, item_outputs):
+            prefix, suffix = _temp_affixes(str(p), str(p))
+            try:
+                names = os.listdir(p.parent)
+            except OSError:
+                continue
+            for name in names:
+                if name.startswith(prefix) and name.endswith(suffix) and len(name) > len(prefix) + len(suffix):
+                    try:
+                        os.unlink(p.parent / name)
+                    except OSError:
+                        pass
 
 
 def _execute(tasks, summary, manifest, outdir, exports, scale, scheduler, workers, sequential, progress,
