@@ -187,7 +187,7 @@ def _one_go(spec, n, **source):
     from envlights.temporal import LightStream
     from envlights.video import open_source
 
-    stream, sets = LightStream(n, filter="fir", warp="cdf"), []      # the batch's defaults for a video
+    stream, sets = LightStream(n, "progressive", filter="fir", warp="cdf"), []   # the batch's video defaults
     with open_source(spec, on_error="stop", **source) as src:
         for frame in src:
             sets += [s.to_dict() for s in stream.push(frame)]
@@ -230,7 +230,7 @@ def test_a_stateful_method_is_one_task_and_still_equals_one_run(tmp_path):
     from envlights.temporal import LightStream
     from envlights.video import open_source
 
-    stream, want = LightStream(8, filter="iir", warp="cdf"), []            # the batch default warp
+    stream, want = LightStream(8, "progressive", filter="iir", warp="cdf"), []            # the batch default warp
     with open_source(spec, on_error="stop") as src:
         for frame in src:
             want += [x.to_dict() for x in stream.push(frame)]
