@@ -1,5 +1,5 @@
 # envlights: two commands from a fresh clone.
-#   make demo   set everything up, then sample a shipped map to lights and draw them (out/)
+#   make demo   set everything up, sample a shipped map to lights and draw them, stream a synthetic video (out/)
 #   make test   set everything up, then run the whole test suite
 PYTHON ?= python3
 VENV   ?= .venv
@@ -50,7 +50,8 @@ demo: setup
 	@mkdir -p $(OUT)
 	$(VENV)/bin/envlights sample src/envlights/data/hdri/city.exr -n 64 --method accurate -o $(OUT)/city-accurate-64.json --plot $(OUT)/city-accurate-64.png
 	$(VENV)/bin/envlights sample src/envlights/data/hdri/city.exr -n 256 --method progressive -o $(OUT)/city-progressive-256.json --plot $(OUT)/city-progressive-256.png
-	@echo "demo: light sets and pictures in $(OUT)/"
+	$(VENV)/bin/envlights video "synthetic:turn?frames=44&width=128" -n 32 -o $(OUT)/turn-stable-32.jsonl
+	@echo "demo: light sets, pictures and a light stream in $(OUT)/"
 
 test: setup node-tools bpy
 	$(PY) -m pytest

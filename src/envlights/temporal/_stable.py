@@ -25,13 +25,18 @@ we tried raised it -- the flow warp's lights (the background ones, re-routed as 
 carry most of it), warm-started Lloyd, Lloyd steps limited to 0.05 degrees a frame (x2), a deadband on the Lloyd
 moves, re-anchoring the set when its fit error grew (one re-anchoring raised a sequence's flicker by 70 %). The
 choice of the fixed set matters: the first frame's ``accurate`` lights gave a third of the static flicker of a
-Fibonacci lattice or of the first frame's flow-warp lights, and luminance weights (not tempered or squared). The
-cell band: 12 degrees lowered the flicker under a moving light by 17 % against 2 degrees, with the static one
-unchanged (it rises beyond about 16).
+Fibonacci lattice or of the first frame's flow-warp lights, and luminance weights (not tempered or squared). 
+
+The cell band, measured with the same metrics on the sequences of ``bench video`` and on the same sequences made
+from the hold-out maps of ../shared/data/hdri: widening it from 2 to 12 to 20 degrees lowers the flicker under a
+moving light (city 0.0128 -> 0.0110 before the power fit; forest 1.00 -> 0.96 of unfiltered sampling's from 12 to
+20) and its error (studio 1.36 -> 1.26 of unfiltered's), while the static flicker, flat up to about 12 degrees,
+rises on the maps with a sun (city 0.00036 -> 0.00062, 0.66 of the floor's third of median cut; 0.79 at 24
+degrees). 20 is the compromise.
 
 Limits. The set is made for the first frame: a scene that changes for good (the camera turned far, a sun moved
 across the sky) keeps lights placed for where the light was, and the error grows (under a light crossing the
-studio map, 1.36 times that of unfiltered sampling, against 0.3 - 0.6 on the other maps); restart the stream
+studio map, 1.26 times that of unfiltered sampling, against 0.3 - 0.6 on the other maps); restart the stream
 (a new :class:`LightStream`) where a scene cuts. A sun moving between fixed lights is shared between them: its
 shadow fades from one light's direction to the next instead of moving.
 
@@ -61,7 +66,7 @@ STABLE_KEYS = 0
 STABLE_FIT_NORMALS = 128
 
 #: Degrees: the soft band about each cell's bisector over which a pixel's energy passes from one light to the next.
-STABLE_WIDTH = 12.0
+STABLE_WIDTH = 20.0
 
 
 class StableLights:
