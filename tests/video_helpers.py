@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import warnings
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -58,9 +59,10 @@ def _write_yuv_video(path, planes, trc, primaries=9, colorspace=9, bits=10, code
     s.width, s.height, s.pix_fmt = w, h, pix
     cc = s.codec_context
     cc.color_trc, cc.color_primaries, cc.colorspace, cc.color_range = trc, primaries, colorspace, 1
-    for y, cb, cr in planes:
+    for i, (y, cb, cr) in enumerate(planes):
         arr = np.concatenate([y, np.concatenate([cb, cr], axis=0).reshape(h // 2, w)], axis=0)
         f = av.VideoFrame.from_ndarray(arr.astype(np.uint16 if bits == 10 else np.uint8), format=pix)
+        f.pts, f.time_base = i, Fraction(1, fps)        # unset, x265's packets can get garbage timestamps
         f.color_trc, f.color_primaries, f.colorspace, f.color_range = trc, primaries, colorspace, 1
         for p in s.encode(f):
             c.mux(p)
