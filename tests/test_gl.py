@@ -248,16 +248,22 @@ def test_the_looped_gpu_form_of_the_light_passes_renders_the_same(gl):
     np.testing.assert_allclose(images[0], images[1], rtol=1e-5, atol=1e-7)
 
 
+def _bunch(axis, seed, count=300, spread_deg=2.0):
+    """One light on ``axis`` and ``count`` around it (Gaussian tangent jitter of ``spread_deg``), equal powers
+    summing to 2: the strong light first."""
+    rng = np.random.default_rng(seed)
+    axis = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
+    jitter = rng.normal(size=(count, 3)) * np.radians(spread_deg)
+    d = np.vstack([axis, axis + jitter - (jitter @ axis)[:, None] * axis])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return axis, LightSet(d, np.full((count + 1, 3), 2.0 / (count + 1)))
+
+
 def test_weak_lights_share_the_shadow_of_their_nearest_strong_light(gl):
     """One strong light and 300 weak ones within 4 degrees of it: with shared shadows the sphere's shadow on the
     floor stays black (deep inside it) and the lit floor gets every light's irradiance; unshadowed weak lights
     would light the shadow with their 300 / 301 of the power."""
-    rng = np.random.default_rng(7)
-    axis = np.array([0.5, 0.6, 0.35]) / np.linalg.norm([0.5, 0.6, 0.35])
-    jitter = rng.normal(size=(300, 3)) * np.radians(2.0)
-    d = np.vstack([axis, axis + jitter - (jitter @ axis)[:, None] * axis])
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    lights = LightSet(d, np.full((301, 3), 2.0 / 301))
+    axis, lights = _bunch([0.5, 0.6, 0.35], seed=7)
     cam = SPHERES_CAM
     results = {}
     for mode in ("nearest", "none"):
@@ -287,12 +293,7 @@ def test_weak_lights_glossy_lobes_share_the_shadow_too(gl):
     4 degrees of it: with shared shadows the sphere's shadow stays black, glossy highlight included, while the open
     floor gets the same light as with unshadowed weak lights (the cluster lobes sum to the unshadowed lobe table);
     unshadowed weak lights put their highlight into the shadow."""
-    rng = np.random.default_rng(8)
-    axis = np.array([0.15, 0.45, -0.88]) / np.linalg.norm([0.15, 0.45, -0.88])
-    jitter = rng.normal(size=(300, 3)) * np.radians(2.0)
-    d = np.vstack([axis, axis + jitter - (jitter @ axis)[:, None] * axis])
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    lights = LightSet(d, np.full((301, 3), 2.0 / 301))
+    axis, lights = _bunch([0.15, 0.45, -0.88], seed=8)
     cam = SPHERES_CAM
     results = {}
     for mode in ("nearest", "none"):

@@ -8,6 +8,8 @@ from envlights.sphere import rotation_matrix
 from envlights.temporal import LightStream, StableLights
 from envlights.video import Frame
 
+from video_helpers import run_stream as _run
+
 
 @pytest.fixture(scope="module")
 def city64(city256):
@@ -24,13 +26,6 @@ def _video(base, count, step_deg=0.0, gain=None):
             m = m.with_rgb(m.rgb * np.float32(gain[t]))
         out.append(Frame(t, t / 22.0, m, f"test#{t}"))
     return out
-
-
-def _run(stream, frames):
-    out = []
-    for f in frames:
-        out += stream.push(f)
-    return out + stream.flush()
 
 
 def test_reference_lights_never_move_and_each_set_keeps_the_maps_energy(city64):

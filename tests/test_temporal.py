@@ -9,6 +9,8 @@ from envlights.temporal import (FIR_TAPS, FILTERS, IIR_A, IIR_B, FIRFilter, IIRF
                                 match_to, reorder)
 from envlights.video import Frame
 
+from video_helpers import run_stream as _run
+
 
 @pytest.fixture(scope="module")
 def city64(city256):
@@ -27,13 +29,6 @@ def _frames(base, count, step_deg=0.0, noise=0.0, seed=0):
             m = m.with_rgb(m.rgb * (1 + noise * rng.standard_normal(m.rgb.shape)).astype(np.float32))
         out.append(Frame(t, t / 22.0, m, f"test#{t}"))
     return out
-
-
-def _run(stream, frames):
-    out = []
-    for f in frames:
-        out += stream.push(f)
-    return out + stream.flush()
 
 
 @pytest.mark.parametrize("filt", FILTERS)

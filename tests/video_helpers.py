@@ -69,3 +69,11 @@ def _write_yuv_video(path, planes, trc, primaries=9, colorspace=9, bits=10, code
     for p in s.encode():
         c.mux(p)
     c.close()
+
+
+def run_stream(stream, frames) -> list:
+    """Every light set a :class:`~envlights.temporal.LightStream` gives for ``frames``, the flush included."""
+    out = []
+    for f in frames:
+        out += stream.push(f)
+    return out + stream.flush()
