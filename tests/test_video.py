@@ -186,9 +186,9 @@ def test_hevc_hlg_video_decodes_to_bt2100_scene_light(tmp_path):
     from envlights.video import open_source
 
     codes = [64, 283, 502, 940]
-    path = tmp_path / "hlg.mp4"
+    path = tmp_path / "hlg.mkv"      # Matroska, no B-frames: x265's reordered timestamps made the mp4 mux flaky
     _write_yuv_video(path, [_grey_bands(codes)], trc=18, codec="libx265",
-                     options={"x265-params": "lossless=1:log-level=error"})
+                     options={"x265-params": "lossless=1:log-level=error:bframes=0"})
     _, bands = _band_values(open_source(path))
     expected = 1000.0 * _hlg_scene((np.array(codes) - 64) / 876.0)          # 1.0 -> the 1000 cd/m2 nominal peak
     assert expected[2] == pytest.approx(1000 / 12, rel=1e-9)

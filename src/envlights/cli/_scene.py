@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -282,9 +283,11 @@ def write_movie(path: str, frames, fps: int, exposure=None) -> None:
             stream = container.add_stream(codec, rate=int(fps))
             stream.width, stream.height = w - w % 2, h - h % 2
             stream.pix_fmt = "yuv420p"
-            for rgb in frames:
+            for i, rgb in enumerate(frames):
                 px = np.ascontiguousarray(_png_pixels(rgb, exposure)[:h - h % 2, :w - w % 2])
-                for packet in stream.encode(av.VideoFrame.from_ndarray(px, format="rgb24")):
+                frame = av.VideoFrame.from_ndarray(px, format="rgb24")
+                frame.pts, frame.time_base = i, Fraction(1, int(fps))          # explicit: no encoder guesses
+                for packet in stream.encode(frame):
                     container.mux(packet)
             for packet in stream.encode():
                 container.mux(packet)

@@ -114,6 +114,7 @@ class PreviewWriter:
         elif picture.shape[:2] != (self._stream.height, self._stream.width):
             raise EnvlightsError(f"{self.path}: preview frames must share one size")
         frame = av.VideoFrame.from_ndarray(picture, format="rgb24")
+        frame.pts, frame.time_base = self.frames, 1 / self._stream.average_rate   # explicit: no encoder guesses
         for packet in self._stream.encode(frame):
             self._container.mux(packet)
         self.frames += 1
