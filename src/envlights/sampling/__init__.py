@@ -12,13 +12,14 @@ The engines (``scipy.stats.qmc.QMCEngine`` subclasses) are loaded on first use: 
 """
 from ._domain import DOMAINS, Sampler, SamplingDomain, default_domain, default_resolution, resampling_matrix
 from ._flow import FlowSampler
+from ._lock import MomentLock
 from ._sequences import SEQUENCES, bluenoise_length, make_engine, sequence
 from ._warp import Warp2D, find_blended_interval, find_interval, invert_linear_sample, sample_linear
 
 _ENGINES = ("Halton", "Sobol", "BlueNoise")
 
 __all__ = ["Sampler", "SamplingDomain", "DOMAINS", "default_domain", "default_resolution", "resampling_matrix",
-           "Warp2D", "FlowSampler", "sample_linear", "invert_linear_sample", "find_interval", "find_blended_interval",
+           "Warp2D", "FlowSampler", "MomentLock", "sample_linear", "invert_linear_sample", "find_interval", "find_blended_interval",
            "sequence", "make_engine", "SEQUENCES", "bluenoise_length", *_ENGINES]
 
 
