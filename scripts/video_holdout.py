@@ -1,7 +1,7 @@
 """The floors of ``envlights bench video`` on sequences made from maps the benchmark does not use (hold-out).
 
-The bench's synthetic sequences (:data:`envlights.bench._video.SEQUENCES`: static with camera noise, moving light,
-lamp) made from each map of ``../shared/data/hdri`` instead of the shipped city map; for each, the default stream
+The bench's synthetic sequences (:data:`envlights.bench._video.SEQUENCES`: static with camera noise, turn (lat-long),
+moving light, lamp, cross-fade -- to the shipped forest, or to the shipped city from forest) made from each map of ``../shared/data/hdri`` instead of the shipped city map; for each, the default stream
 (``envlights video``'s) against unfiltered progressive sampling (CDF warp, frame by frame) and per-frame median cut,
 with the same metrics (:func:`envlights.metrics.video_scores`), n = 64, 240 frames. Prints a Markdown table.
 
@@ -17,6 +17,7 @@ from envlights.bench._video import SEQUENCES
 from envlights.metrics import video_scores, video_truth
 from envlights.temporal import DEFAULT_METHOD, LightStream
 from envlights.video import SyntheticSource
+from envlights.video._synthetic import _shipped
 
 HDRI = Path(__file__).resolve().parents[2] / "shared" / "data" / "hdri"
 
@@ -30,7 +31,7 @@ def _scores(video, truth, n, method, filt, **options):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--maps", default="sunset,forest,interior,studio,night")
-    ap.add_argument("--sequences", default="static,moving-light,lamp")
+    ap.add_argument("--sequences", default="static,turn,moving-light,lamp,cross-fade")
     ap.add_argument("-n", type=int, default=64)
     ap.add_argument("--frames", type=int, default=240)
     args = ap.parse_args()
@@ -45,7 +46,8 @@ def main() -> None:
         opts = dict(SEQUENCES[seq])
         scene = opts.pop("scene")
         for name in args.maps.split(","):
-            video = list(SyntheticSource(scene, frames=args.frames, map=str(HDRI / f"{name}.exr"), **opts))
+            extra = {"map2": str(_shipped("city.exr"))} if scene == "crossfade" and name == "forest" else {}
+            video = list(SyntheticSource(scene, frames=args.frames, map=str(HDRI / f"{name}.exr"), **opts, **extra))
             truth = video_truth(video)
             u = _scores(video, truth, args.n, "progressive", "none", warp="cdf")
             m = _scores(video, truth, args.n, "median-cut", "none")

@@ -35,9 +35,12 @@ rises on the maps with a sun (city 0.00036 -> 0.00062, 0.66 of the floor's third
 degrees). 20 is the compromise.
 
 Limits. The set is made for the first frame: a scene that changes for good (the camera turned far, a sun moved
-across the sky) keeps lights placed for where the light was, and the error grows (under a light crossing the
-studio map, 1.26 times that of unfiltered sampling, against 0.3 - 0.6 on the other maps); restart the stream
-(a new :class:`LightStream`) where a scene cuts. A sun moving between fixed lights is shared between them: its
+across the sky) keeps lights placed for where the light was, and the error grows (the studio map turning 120
+degrees: 1.79 times that of unfiltered sampling, above the 1.3 of issue 8's floor; a light crossing it: 1.26);
+restart the stream (a new :class:`LightStream`) where a scene cuts, and use the flow stream (``progressive``) for a
+camera that turns far. Turning the fixed set with the map's moment frame (:class:`~envlights.sampling.MomentLock`,
+as the flow's domain) took that error to 0.04 but the turn's flicker to 1.3 times unfiltered sampling's, so it is
+not done. A sun moving between fixed lights is shared between them: its
 shadow fades from one light's direction to the next instead of moving.
 
 References
