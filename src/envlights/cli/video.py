@@ -27,8 +27,9 @@ def add_parser(sub) -> None:
     s = sub.add_parser(
         "video", help="make n lights for every frame of an HDR video and write them as JSON Lines",
         description="Make N directional lights for every frame of an HDR video -- light k the same light in every "
-                    "frame, filtered over time -- and write one light-set JSON object a line (CONVENTIONS.md) as "
-                    "the frames arrive.", epilog=EPILOG)
+                    "frame (by default the first frame's lights, their directions fixed and their powers from "
+                    "every frame; other methods filtered over time) -- and write one light-set JSON object a line "
+                    "(CONVENTIONS.md) as the frames arrive.", epilog=EPILOG)
     s.add_argument("source", help="a folder of HDR frames (.exr, .hdr, .pfm), a glob, a video file, camera:N "
                                   "or synthetic:NAME[?key=value&...] (static, turn, moving-light, lamp, crossfade)")
     s.add_argument("-n", type=_positive_int, default=72, help="number of lights a frame (default 72)")
