@@ -125,11 +125,15 @@ class OutputPlan:
 
     Examples
     --------
-    >>> with OutputPlan({"-o": "lights.json", "--plot": "lights.png"}, inputs={"map": "city.exr"}):  # doctest: +SKIP
-    ...     lights = generate_lights(env, 64)      # the work, after every check
-    ...     lights.save("lights.json")             # written to temporaries ...
-    ...     plot_lights(env, lights, "lights.png")
-    ... # ... and both put in place here, or neither if anything above raised
+    What ``envlights sample`` does (tests/test_hardening.py checks every part of it):
+
+    .. code-block:: python
+
+        with OutputPlan({"-o": "lights.json", "--plot": "lights.png"}, inputs={"map": "city.exr"}):
+            lights = generate_lights(env, 64)      # the work, after every check
+            lights.save("lights.json")             # written to temporaries ...
+            plot_lights(env, lights, "lights.png")
+        # ... and both put in place here, or neither if anything above raised
     """
 
     def __init__(self, outputs, inputs=(), suffixes=None):

@@ -77,9 +77,13 @@ def bench_render(envmap, lightsets: dict, out_png=None, spp: int = DEFAULT_SPP, 
 
     Examples
     --------
-    >>> env = EnvMap.from_file("data/hdri/city.exr")                                 # doctest: +SKIP
-    >>> sets = {m: generate_lights(env, 32, m) for m in ("accurate", "progressive")}  # doctest: +SKIP
-    >>> bench_render(env, sets, out_png="bench_city.png")                           # doctest: +SKIP
+    Needs Mitsuba 3 and takes minutes (tests/test_reference.py runs a small one):
+
+    .. code-block:: python
+
+        env = EnvMap.from_file("data/hdri/city.exr")
+        sets = {m: generate_lights(env, 32, m) for m in ("accurate", "progressive")}
+        bench_render(env, sets, out_png="bench_city.png")
     """
     mi = _mi()
     cam = _camera(camera)

@@ -74,12 +74,14 @@ class LightStream:
 
     Examples
     --------
-    >>> stream = LightStream(72)                                        # doctest: +SKIP
-    >>> for frame in source:                                            # doctest: +SKIP
-    ...     for lights in stream.push(frame):
-    ...         write(lights)
-    >>> for lights in stream.flush():                                   # doctest: +SKIP
-    ...     write(lights)
+    >>> from envlights.video import SyntheticSource
+    >>> stream = LightStream(8)                                  # stable lights, no filter
+    >>> sets = []
+    >>> for frame in SyntheticSource("turn", frames=3, width=64):
+    ...     sets += stream.push(frame)                             # 0 or 1 set a frame (a delayed filter: later)
+    >>> sets += stream.flush()
+    >>> [(s.frame, len(s)) for s in sets]
+    [(0, 8), (1, 8), (2, 8)]
     """
 
     def __init__(self, n: int, method: str = DEFAULT_METHOD, filter="default", filter_options=None,

@@ -133,10 +133,14 @@ class Renderer:
 
     Examples
     --------
-    >>> from envlights.render.gl import Renderer, builtin_scene                      # doctest: +SKIP
-    >>> r = Renderer(builtin_scene("spheres"))                                      # doctest: +SKIP
-    >>> r.set_envmap(env); r.set_lights(lights, strong=72)                           # doctest: +SKIP
-    >>> image = r.render()          # (120, 160, 3) float32 linear radiance          # doctest: +SKIP
+    Needs a GL device (tests/test_gl.py runs the same on llvmpipe):
+
+    .. code-block:: python
+
+        from envlights.render.gl import Renderer, builtin_scene
+        r = Renderer(builtin_scene("spheres"))
+        r.set_envmap(env); r.set_lights(lights, strong=72)
+        image = r.render()          # (120, 160, 3) float32 linear radiance
     """
 
     def __init__(self, objects, camera: Camera | None = None, *, shadow_size: int = 128, bias=DEFAULT_BIAS,
