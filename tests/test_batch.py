@@ -257,20 +257,3 @@ def test_batch_cli_in_process_and_its_one_line_errors(maps, tmp_path, capsys):
     assert main(["batch", str(maps[0]), "-n", "4", "-o", str(tmp_path / "no" / "out")]) == 2
     assert "does not exist" in capsys.readouterr().err
 
-
-def test_temporaries_of_killed_tasks_are_removed_and_nothing_else(tmp_path):
-    import tempfile
-
-    from envlights.batch._run import _remove_stale_temporaries
-    from envlights.io._files import _temp_affixes
-
-    out = tmp_path / "map05.json"
-    out.write_text("{}")
-    prefix, suffix = _temp_affixes(str(out), str(out))
-    fd, stale = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=tmp_path)   # what a SIGKILLed writer leaves
-    os.close(fd)
-    keep = [tmp_path / ".other.json.abc.tmp.json", tmp_path / ".map05.json.notes", tmp_path / "map05.usda"]
-    for k in keep:
-        k.write_text("x")
-    _remove_stale_temporaries([[str(out)]])
-    assert not os.path.exists(stale) and out.exists() and all(k.exists() for k in keep)

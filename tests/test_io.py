@@ -156,3 +156,22 @@ def test_to_latlong_conserves_energy_for_fisheye():
     assert ll.shape == (64, 128)
     assert np.allclose(ll.total_rgb, fe.total_rgb, rtol=1e-3)
     assert ll.rgb[40:].max() == 0          # nothing below the horizon
+
+
+def test_temporaries_of_killed_writers_are_removed_and_nothing_else(tmp_path):
+    import os
+    import tempfile
+
+    from envlights.io import remove_stale_temporaries
+    from envlights.io._files import _temp_affixes
+
+    out = tmp_path / "map05.json"
+    out.write_text("{}")
+    prefix, suffix = _temp_affixes(str(out), str(out))
+    fd, stale = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=tmp_path)   # what a SIGKILLed writer leaves
+    os.close(fd)
+    keep = [tmp_path / ".other.json.abc.tmp.json", tmp_path / ".map05.json.notes", tmp_path / "map05.usda"]
+    for k in keep:
+        k.write_text("x")
+    assert remove_stale_temporaries(out) == 1
+    assert not os.path.exists(stale) and out.exists() and all(k.exists() for k in keep)

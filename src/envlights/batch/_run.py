@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..errors import EnvlightsError
 from ..export import FORMATS, default_suffix, export_lights
-from ..io import atomic_path
+from ..io import atomic_path, remove_stale_temporaries
 from ..lights import LightSet
 from ._inputs import chunks, scan
 from ._manifest import Manifest
@@ -212,31 +212,12 @@ def run_batch(inputs, outdir, n: int, method: str = "accurate", *, options=None,
     if tasks:
         _execute(tasks, summary, manifest, outdir, exports, scale, scheduler, workers, sequential, progress,
                  on_result, timeout)
-    _remove_stale_temporaries(summary.done.values())
+    for item_outputs in summary.done.values():       # temporaries of tasks killed midway: no writer is left now
+        for p in item_outputs:
+            remove_stale_temporaries(p)
 
     summary.seconds = time.perf_counter() - t0
     return summary
-
-
-def _remove_stale_temporaries(outputs_per_item) -> None:
-    """Remove the temporary files a task killed midway (SIGKILL, a lost worker) left beside its outputs: the names
-    the output path gives them (``.NAME.XXXXXXXX.tmp.EXT``, :mod:`envlights.io._files`). Called once every task has
-    ended, so no writer is still using one."""
-    from ..io._files import _temp_affixes
-
-    for item_outputs in outputs_per_item:
-        for p in map(Path, item_outputs):
-            prefix, suffix = _temp_affixes(str(p), str(p))
-            try:
-                names = os.listdir(p.parent)
-            except OSError:
-                continue
-            for name in names:
-                if name.startswith(prefix) and name.endswith(suffix) and len(name) > len(prefix) + len(suffix):
-                    try:
-                        os.unlink(p.parent / name)
-                    except OSError:
-                        pass
 
 
 def _execute(tasks, summary, manifest, outdir, exports, scale, scheduler, workers, sequential, progress,

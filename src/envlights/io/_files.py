@@ -75,6 +75,28 @@ def _temp_affixes(target: str, given: str) -> tuple[str, str]:
     return f".{base[:24]}.", f".tmp{ext}"
 
 
+def remove_stale_temporaries(path) -> int:
+    """Remove the temporaries that writers of ``path`` killed midway (SIGKILL, a lost worker) left beside it, by the
+    names :func:`atomic_path` gives them (``.NAME.XXXXXXXX.tmp.EXT``); returns how many. Only for a caller that
+    knows no writer of ``path`` is still running."""
+    path = os.fspath(path)
+    prefix, suffix = _temp_affixes(path, path)
+    folder = os.path.dirname(path) or "."
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return 0
+    removed = 0
+    for name in names:
+        if name.startswith(prefix) and name.endswith(suffix) and len(name) > len(prefix) + len(suffix):
+            try:
+                os.unlink(os.path.join(folder, name))
+                removed += 1
+            except OSError:
+                pass
+    return removed
+
+
 def _remove(path: str) -> None:
     try:
         os.unlink(path)

@@ -14,11 +14,15 @@ from ..errors import EnvlightsError
 from ._files import atomic_path
 
 
-def _read_text(path: Path, what: str) -> str:
-    """The text of a regular file; anything else (missing, a folder, a FIFO or device, unreadable) is refused."""
+def stat_regular(path, what: str, missing_ok: bool = False):
+    """``os.stat`` of a file to read, which must be a regular file: a folder, FIFO, device or socket (opening a
+    FIFO would block), or an unreadable path, is refused with one line; a missing file too, or ``None`` with
+    ``missing_ok``."""
     try:
         st = os.stat(path)
     except FileNotFoundError:
+        if missing_ok:
+            return None
         raise EnvlightsError(f"{path}: no such file") from None
     except OSError as exc:
         raise EnvlightsError(f"{path}: cannot read the file ({exc.strerror or exc})") from None
@@ -26,6 +30,12 @@ def _read_text(path: Path, what: str) -> str:
         raise EnvlightsError(f"{path}: is a directory, not {what}")
     if not stat.S_ISREG(st.st_mode):
         raise EnvlightsError(f"{path}: not a regular file (a device, FIFO or socket), not {what}")
+    return st
+
+
+def _read_text(path: Path, what: str) -> str:
+    """The text of a regular file; anything else (missing, a folder, a FIFO or device, unreadable) is refused."""
+    stat_regular(path, what)
     try:
         with open(path, "rb") as f:
             data = f.read()
