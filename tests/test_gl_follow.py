@@ -152,3 +152,14 @@ def test_view_live_options_are_checked_before_any_window(argv, message, capsys):
     assert main(["view", "--scene", "spheres", *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("envlights: error: ") and message in err and "\n" not in err
+
+
+def test_follower_refuses_a_fifo_or_a_folder_without_blocking(tmp_path):
+    from envlights.render.gl import JsonlFollower
+
+    fifo = tmp_path / "lights.jsonl"
+    os.mkfifo(fifo)                          # opening it for reading would wait for a writer
+    with pytest.raises(EnvlightsError, match="not a regular file"):
+        JsonlFollower(fifo).poll()
+    with pytest.raises(EnvlightsError, match="is a directory"):
+        JsonlFollower(tmp_path).poll()

@@ -13,6 +13,7 @@ from collections import deque
 from pathlib import Path
 
 from ...errors import EnvlightsError
+from ...io import stat_regular
 from ._lightfiles import light_set_of
 
 
@@ -50,12 +51,7 @@ class JsonlFollower:
         self._tail = None           # (position, bytes) of the end of the last line read: rewritten -> replaced
 
     def _stat(self):
-        try:
-            return os.stat(self.path)
-        except FileNotFoundError:
-            return None
-        except OSError as exc:
-            raise EnvlightsError(f"{self.path}: cannot read the file ({exc.strerror or exc})") from None
+        return stat_regular(self.path, "a JSON Lines file", missing_ok=True)     # a FIFO would block the window
 
     def poll(self) -> list:
         """The light sets of the lines completed since the last call (``[]`` when none, or no file yet)."""
