@@ -108,6 +108,13 @@ def cell_powers(envmap, directions, width: float = 2.0, max_points: int = 16384)
     return soft_cell_powers(centre, e_rgb, block_sa, directions, width)
 
 
+def scaled_to(rgb, total) -> np.ndarray:
+    """``rgb (n, 3)`` scaled channel by channel so that its lights sum to ``total (3,)`` (a channel summing to 0
+    stays 0): a set's energy made the map's."""
+    got = rgb.sum(axis=0)
+    return rgb * np.where(got > 0, total / np.where(got > 0, got, 1.0), 0.0)
+
+
 def block_energies(envmap, max_points: int = 16384):
     """The map's lit pixels merged into blocks (see :func:`cell_powers`): block directions ``(B, 3)`` (their
     solid-angle centroids; cached per map geometry), energies ``integral L dw`` ``(B, 3)`` and solid angles

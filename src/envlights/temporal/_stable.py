@@ -59,7 +59,7 @@ from ..lights import LightSet, accurate
 from ..lights._fit import fit_powers, fitting_normals
 from ..colour import LUMINANCE
 from ..lights._split import SPREAD_DEG, split_map, split_threshold
-from ._powers import block_energies, soft_cell_powers
+from ._powers import block_energies, scaled_to, soft_cell_powers
 
 #: Key lights of a stable stream by default (none: every light fixed; see the module doc for what keys cost).
 STABLE_KEYS = 0
@@ -142,7 +142,5 @@ class StableLights:
         rgb, sa = soft_cell_powers(centre, e_rgb, block_sa, d, width=self.width)
         if self.fit:                       # one luminance correction, each light keeping its cell's colour
             rgb = fit_powers(d, rgb, envmap.total_rgb, self._normals, self._irradiance(envmap, centre, e_rgb))
-        rgb *= np.where(rgb.sum(axis=0) > 0, envmap.total_rgb / np.where(rgb.sum(axis=0) > 0, rgb.sum(axis=0),
-                                                                          1.0), 0.0)
-        return LightSet(d, rgb, sa, envmap.total_rgb, "stable", envmap.name, None,
+        return LightSet(d, scaled_to(rgb, envmap.total_rgb), sa, envmap.total_rgb, "stable", envmap.name, None,
                         {"keys": self.keys, "spread_deg": self.spread_deg})
