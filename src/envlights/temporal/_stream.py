@@ -5,9 +5,10 @@ from collections import deque
 
 import numpy as np
 
+from ..colour import LUMINANCE
 from ..errors import EnvlightsError
 from ..lights import LightSet
-from ._powers import cell_powers, density_powers
+from ._powers import cell_powers, density_powers, scaled_to
 from ._table import DEFAULT_FILTER, make_filter
 from ._tracking import Tracker
 
@@ -150,16 +151,11 @@ class LightStream:
             dirs, mass, cell_sa = self._maps.popleft()
             y, sa = density_powers(dirs, mass, cell_sa, d)
             rgb = np.maximum(state[:, 3:6], 0.0)
-            lum = rgb @ np.array([0.2126, 0.7152, 0.0722])
+            lum = rgb @ LUMINANCE
             chroma = np.where(lum[:, None] > 0, rgb / np.where(lum > 0, lum, 1.0)[:, None], 1.0)
-            rgb = chroma * y[:, None]
-            got = rgb.sum(axis=0)
-            rgb = rgb * np.where(got > 0, total / np.where(got > 0, got, 1.0), 0.0)
+            rgb = scaled_to(chroma * y[:, None], total)
         else:
-            rgb = np.maximum(state[:, 3:6], 0.0)
-            got = rgb.sum(axis=0)
-            scale = np.where(got > 0, total / np.where(got > 0, got, 1.0), 0.0)
-            rgb = rgb * scale
+            rgb = scaled_to(np.maximum(state[:, 3:6], 0.0), total)
             sa = np.maximum(state[:, 6], 0.0)
         info = {k: v for k, v in extra.items() if k in ("sequence", "colour", "domain", "warp")}
         info.update(filter=self.filter.name, delay=self.delay, power=self.power)
