@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 
+from ..colour import luminance
 from ..errors import EnvlightsError
 from ..render import Camera
 from ._common import check_writable
@@ -216,7 +217,7 @@ def cmd_view(args) -> int:
             renderer.render(read=False)
             if exposure is None and len(lights):
                 img = renderer.read()
-                y_ = img @ np.array([0.2126, 0.7152, 0.0722])
+                y_ = luminance(img)
                 exposure = 1.0 / max(float(np.percentile(y_[y_ > 0], 99)) if np.any(y_ > 0) else 1.0, 1e-12)
             ctx.screen.use()
             ctx.viewport = (0, 0, *glfw.get_framebuffer_size(window))
@@ -225,7 +226,7 @@ def cmd_view(args) -> int:
             blit["exposure"].value = (exposure or 1.0) if args.exposure is None else args.exposure
             vao.render(vertices=3)
             if show_markers and len(lights):      # the lights as markers, sized by their share of the power
-                y_l = lights.rgb @ np.array([0.2126, 0.7152, 0.0722])
+                y_l = lights.luminance
                 size = 2.0 + 10.0 * np.sqrt(y_l / max(float(y_l.max()), 1e-30))
                 data = np.hstack([lights.directions, size[:, None]]).astype("f4")
                 if data.nbytes > marker_buf.size:

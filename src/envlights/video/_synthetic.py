@@ -31,6 +31,7 @@ from urllib.parse import parse_qsl
 
 import numpy as np
 
+from ..colour import LUMINANCE
 from ..errors import EnvlightsError, EnvlightsWarning
 from ..io import read_hdr
 from ..maps import EnvMap, make_projection, shipped_maps
@@ -44,7 +45,7 @@ SCENES = ("static", "turn", "moving-light", "lamp", "crossfade")
 LAMP_DIRECTION = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0])
 
 #: Colour of the synthetic lights (warm white), scaled to luminance 1.
-LIGHT_COLOUR = np.array([1.0, 0.9, 0.75]) / (np.array([1.0, 0.9, 0.75]) @ np.array([0.2126, 0.7152, 0.0722]))
+LIGHT_COLOUR = np.array([1.0, 0.9, 0.75]) / (np.array([1.0, 0.9, 0.75]) @ LUMINANCE)
 
 
 def _shipped(name: str) -> Path:
