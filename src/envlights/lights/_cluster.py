@@ -136,6 +136,23 @@ def _greedy_leaders(order, ptr, nbr):
     return group
 
 
+def _close_pairs(dirs, chord) -> np.ndarray:
+    """Pairs ``(P, 2)`` of unit directions closer than the chord (a k-d tree's candidates, then the exact test)."""
+    pairs = cKDTree(dirs, balanced_tree=False, compact_nodes=False).query_pairs(chord, output_type="ndarray")
+    if len(pairs):
+        pairs = pairs[np.sum(dirs[pairs[:, 0]] * dirs[pairs[:, 1]], axis=1) > 1.0 - 0.5 * chord * chord]
+    return pairs
+
+
+def _neighbour_lists(pairs, n):
+    """The pairs as CSR neighbour lists of ``n`` lights: ``ptr (n + 1,)`` and ``nbr``, both int64."""
+    i = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    j = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    ptr = np.zeros(n + 1, np.int64)
+    np.cumsum(np.bincount(i, minlength=n), out=ptr[1:])
+    return ptr, j[np.argsort(i, kind="stable")].astype(np.int64)
+
+
 def _cluster_arrays(dirs, rgb, sa, radius_rad):
     """Merge until no two lights are closer than ``radius_rad``; returns the arrays (ordered by their first
     member) and the number of rounds."""
@@ -162,9 +179,7 @@ def _cluster_arrays(dirs, rgb, sa, radius_rad):
     while len(dirs) > 1:
         rounds += 1
         if moved is None or len(moved) > BRUTE_MOVED:
-            pairs = cKDTree(dirs, balanced_tree=False, compact_nodes=False).query_pairs(chord, output_type="ndarray")
-            if len(pairs):
-                pairs = pairs[np.sum(dirs[pairs[:, 0]] * dirs[pairs[:, 1]], axis=1) > cos_min]
+            pairs = _close_pairs(dirs, chord)
         else:
             a, b = np.nonzero(dirs[moved] @ dirs.T > cos_min)
             a = moved[a]
@@ -174,14 +189,8 @@ def _cluster_arrays(dirs, rgb, sa, radius_rad):
             pairs = np.stack(np.divmod(np.unique(lo * len(dirs) + hi), len(dirs)), axis=1)
         if not len(pairs):
             break
-        n = len(dirs)
-        i = np.concatenate([pairs[:, 0], pairs[:, 1]])
-        j = np.concatenate([pairs[:, 1], pairs[:, 0]])
-        by_i = np.argsort(i, kind="stable")
-        ptr = np.zeros(n + 1, np.int64)
-        np.cumsum(np.bincount(i, minlength=n), out=ptr[1:])
         order = np.argsort(-luminance(rgb), kind="stable")            # strongest first
-        groups = _greedy_leaders(order, ptr, j[by_i].astype(np.int64))
+        groups = _greedy_leaders(order, *_neighbour_lists(pairs, len(dirs)))
         moved = np.flatnonzero(np.bincount(groups) > 1)
         dirs, rgb, sa, first = _merge(groups, dirs, rgb, sa, first)
     order = np.argsort(first, kind="stable")
@@ -226,19 +235,11 @@ def demote_strong(dirs, rgb, radius_rad) -> np.ndarray:
     n = len(dirs)
     if n < 2:
         return np.ones(n, bool)
-    chord = 2.0 * math.sin(0.5 * min(radius_rad, math.pi))
-    pairs = cKDTree(dirs).query_pairs(chord, output_type="ndarray")
-    if len(pairs):
-        pairs = pairs[np.sum(dirs[pairs[:, 0]] * dirs[pairs[:, 1]], axis=1) > 1.0 - 0.5 * chord * chord]
+    pairs = _close_pairs(dirs, 2.0 * math.sin(0.5 * min(radius_rad, math.pi)))
     if not len(pairs):
         return np.ones(n, bool)
-    i = np.concatenate([pairs[:, 0], pairs[:, 1]])
-    j = np.concatenate([pairs[:, 1], pairs[:, 0]])
-    by_i = np.argsort(i, kind="stable")
-    ptr = np.zeros(n + 1, np.int64)
-    np.cumsum(np.bincount(i, minlength=n), out=ptr[1:])
     order = np.argsort(-luminance(rgb), kind="stable")
-    return _demote_kernel(order.astype(np.int64), ptr, j[by_i].astype(np.int64))
+    return _demote_kernel(order.astype(np.int64), *_neighbour_lists(pairs, n))
 
 
 def cluster_lights(lights: LightSet, radius_deg: float) -> LightSet:
