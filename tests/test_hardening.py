@@ -228,6 +228,11 @@ BAD_IN_PROCESS = [
     (["bench", "speed", "--repeat", "100000000"], "--repeat"),
     (["bench", "render", "m.exr", "--spp", "-3"], "--spp"),
     (["bench", "render", "m.exr", "-o", "sheet.exr"], "unsupported file type '.exr'"),
+    (["bench", "render", "m.exr", "--renderer", "gl", "--gl-sizes", "320x240,640x0"],
+     "expected WIDTHxHEIGHT in pixels"),
+    (["bench", "render", "m.exr", "--renderer", "gl", "--gl-counts", "0:5000"], "strong >= 1, weak >= 0"),
+    (["bench", "render", "m.exr", "--renderer", "gl", "--gl-cuts", "72,-1"], "non-negative strong counts"),
+    (["video", "m.exr", "-n", "8", "--keys", "8", "-o", "x.jsonl"], "--keys 8: must be an integer from 0 to 7"),
 ]
 
 

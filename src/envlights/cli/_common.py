@@ -46,6 +46,17 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _size(text: str) -> tuple:
+    """``WIDTHxHEIGHT`` in pixels (1 to 16384 each)."""
+    try:
+        w, h = (int(t) for t in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got '{text}'") from None
+    if w < 1 or h < 1 or w > 16384 or h > 16384:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, got '{text}'")
+    return w, h
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)

@@ -12,7 +12,7 @@ from ..io import atomic_path, write_exr
 from ..lights import METHODS, LightSet, generate_lights
 from ..maps import EnvMap
 from ..render import Camera
-from ._common import _floats3, _positive_int
+from ._common import _floats3, _positive_int, _size
 
 
 def _vec3(text: str) -> tuple:
@@ -23,16 +23,6 @@ def _vec3(text: str) -> tuple:
     if len(v) != 3 or not all(np.isfinite(v)):
         raise argparse.ArgumentTypeError(f"expected x,y,z, got '{text}'")
     return v
-
-
-def _size(text: str) -> tuple:
-    try:
-        w, h = (int(t) for t in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got '{text}'") from None
-    if w < 1 or h < 1 or w > 16384 or h > 16384:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, got '{text}'")
-    return w, h
 
 
 def add_scene_arguments(p: argparse.ArgumentParser, builtin: bool = True) -> None:

@@ -17,7 +17,7 @@ from ..io import OutputPlan, write_json
 from ..lights import METHODS, generate_lights
 from ..render import PLOT_SUFFIXES, SHEET_SUFFIXES, bench_render
 from ._checks import bounded_int, check_light_count, check_map_options, method_list
-from ._common import (_ints, _positive_float, _positive_int, add_map_arguments, check_writable, load_map,
+from ._common import (_ints, _positive_float, _positive_int, _size, add_map_arguments, check_writable, load_map,
                       require_matplotlib)
 
 #: The most timed runs --repeat takes (bench speed keeps a 256 x 128 frame, 0.4 MB, for each).
@@ -252,13 +252,8 @@ def cmd_bench_render(args) -> int:
 
 
 def _gl_sizes(text: str):
-    try:
-        sizes = tuple(tuple(int(v) for v in part.lower().split("x")) for part in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WxH[,WxH...], got '{text}'") from None
-    if not sizes or any(len(s) != 2 or not (1 <= s[0] <= 16384 and 1 <= s[1] <= 16384) for s in sizes):
-        raise argparse.ArgumentTypeError(f"expected WxH[,WxH...] in pixels, got '{text}'")
-    return sizes
+    """``WxH[,WxH...]``: one or more image sizes (:func:`_size` each)."""
+    return tuple(_size(part) for part in text.split(","))
 
 
 def _gl_counts(text: str):
