@@ -26,7 +26,8 @@ Other projections (fisheye, angular probe) are integrated over Gauss-Legendre su
 coordinates (weights = solid angle per unit image area); see the functions for their accuracy.
 
 Video metrics (:mod:`._flicker`): :func:`shadow_probes`, :func:`video_truth`, :func:`flicker`, :func:`light_moves`,
-:func:`video_scores` -- how much a video's lights flicker against the map's own changes.
+:func:`video_scores` -- how much a video's lights flicker against the map's own changes; for lasting changes
+(:mod:`._lasting`): :func:`lasting_truth`, :func:`lasting_scores` -- error, excess flicker, energetic light motion.
 
 Metrics (:func:`relative_rms`, :func:`power_spread`, :func:`energy_error`) and :func:`evaluate` then compare a
 light set with a :class:`GroundTruth`.
@@ -51,6 +52,8 @@ from ._flicker import (ERROR_NORMALS, PROBES, ShadowProbes, VideoTruth, flicker,
 from ._glossy import direct_glossy, exact_glossy, latlong_sh_glossy, phong_coefficients
 from ._irradiance import exact_irradiance
 from ._latlong import latlong_first_moments
+from ._lasting import (CUT_AXES, ENERGETIC, JUMP_DEG, LASTING_NORMALS, LastingTruth, brightest_region, cut_axes,
+                       lasting_scores, lasting_truth, soft_cut)
 from ._scores import energy_error, evaluate, image_error, power_spread, relative_rms
 from ._truth import GroundTruth, ground_truth
 
@@ -58,4 +61,5 @@ __all__ = ["NORMALS", "EXPONENTS", "exact_irradiance", "exact_glossy", "direct_g
            "phong_coefficients", "latlong_first_moments", "gauss_subsamples", "GroundTruth", "ground_truth",
            "relative_rms", "image_error", "power_spread", "energy_error", "evaluate",
            "ShadowProbes", "shadow_probes", "VideoTruth", "video_truth", "flicker", "light_moves", "video_scores",
-           "PROBES", "ERROR_NORMALS"]
+           "PROBES", "ERROR_NORMALS", "LastingTruth", "lasting_truth", "lasting_scores", "cut_axes", "soft_cut",
+           "brightest_region", "LASTING_NORMALS", "CUT_AXES", "ENERGETIC", "JUMP_DEG"]

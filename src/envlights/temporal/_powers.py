@@ -82,6 +82,12 @@ def _geometry(envmap, max_points):
     return _GEOMETRY[key]
 
 
+def block_geometry(envmap, max_points: int = 16384):
+    """The block geometry of a map (cached per geometry): lit pixel indices, their block index, the block count,
+    the lit pixels' solid angles, the blocks' solid-angle centroids ``(B, 3)`` and solid angles ``(B,)``."""
+    return _geometry(envmap, max_points)
+
+
 def cell_powers(envmap, directions, width: float = 2.0, max_points: int = 16384):
     """rgb ``(n, 3)`` and solid angle ``(n,)`` of each direction's soft Voronoi cell over the map.
 

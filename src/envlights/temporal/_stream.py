@@ -24,14 +24,17 @@ POWERS = ("method", "cells", "density")
 #: The filters whose stream uses ``power='cells'`` under ``power='auto'``.
 ADAPTIVE = ("one-euro", "kalman")
 
-#: The method of a stream (and of ``envlights video``) by default: stable lights (:class:`StableLights`).
-DEFAULT_METHOD = "stable"
+#: The method of a stream (and of ``envlights video``) by default: steady lights (:class:`SteadyLights`).
+DEFAULT_METHOD = "steady"
+
+#: The methods that make each frame's powers themselves and need no filter.
+UNFILTERED = ("stable", "steady")
 
 
 def default_filter(method: str) -> str:
     """What ``filter='default'`` means for ``method``: ``'none'`` for stable lights (their directions do not move
     and their powers are each frame's own), :data:`~envlights.temporal.DEFAULT_FILTER` for the others."""
-    return "none" if method == "stable" else DEFAULT_FILTER
+    return "none" if method in UNFILTERED else DEFAULT_FILTER
 
 
 class LightStream:
@@ -49,7 +52,7 @@ class LightStream:
     n : int
         Lights per frame.
     method : str
-        Light method (:data:`~envlights.temporal.STREAM_METHODS`), default :data:`DEFAULT_METHOD` (``'stable'``).
+        Light method (:data:`~envlights.temporal.STREAM_METHODS`), default :data:`DEFAULT_METHOD` (``'steady'``).
     filter : str or LightFilter
         A name of :data:`envlights.temporal.FILTERS`, ``'default'`` (:func:`default_filter`: ``'none'`` for
         stable lights, :data:`~envlights.temporal.DEFAULT_FILTER` for the others) or a
@@ -95,7 +98,7 @@ class LightStream:
         self.filter = make_filter(spec, **(filter_options or {}))
         self.tracker = Tracker(self.n, method, **method_options)
         if power == "auto":
-            power = "method" if self.filter.name not in ADAPTIVE or method == "stable" else \
+            power = "method" if self.filter.name not in ADAPTIVE or method in UNFILTERED else \
                 "density" if self.tracker.warp == "flow" else "cells"
         if power not in POWERS:
             raise EnvlightsError(f"unknown power estimate '{power}' (expected auto or one of {', '.join(POWERS)})")

@@ -4,6 +4,8 @@
   one :class:`~envlights.sampling.Sampler` kept and updated frame to frame;
 * ``accurate`` -- warm-started from the previous frame's lights (``init=``, 3 Lloyd iterations), so light k is
   the previous light k relaxed a little;
+* ``steady`` -- by construction: the lights stay still, or take acceleration-limited Lloyd steps
+  (:class:`~envlights.temporal.SteadyLights`);
 * ``stable`` -- by construction: the reference lights never move and the key lights are warm-started
   (:class:`~envlights.temporal.StableLights`);
 * any other method (``median-cut``, ``variance-min``, ``iid``, ``halton-latlong``) -- made afresh every frame,
@@ -25,9 +27,10 @@ from ..errors import EnvlightsError
 from ..lights import METHODS, LightSet, accurate, generate_lights, progressive
 from ..sampling import Sampler
 from ._stable import StableLights
+from ._steady import SteadyLights
 
-#: The methods a stream takes: every one of :data:`envlights.lights.METHODS`, and ``'stable'``.
-STREAM_METHODS = tuple(METHODS) + ("stable",)
+#: The methods a stream takes: every one of :data:`envlights.lights.METHODS`, ``'stable'`` and ``'steady'``.
+STREAM_METHODS = tuple(METHODS) + ("stable", "steady")
 
 
 def match_to(previous: LightSet, current: LightSet, power_weight: float = 0.25) -> np.ndarray:
@@ -96,9 +99,9 @@ class Tracker:
         self._previous = None
         self._sampler_kw = {}
         self._stable = None
-        if method == "stable":
+        if method in ("stable", "steady"):
             try:
-                self._stable = StableLights(self.n, **self.options)
+                self._stable = (StableLights if method == "stable" else SteadyLights)(self.n, **self.options)
             except TypeError as exc:
                 raise EnvlightsError(f"stable lights: {str(exc).split('() ')[-1]}") from None
         if method == "progressive":          # the sampler's options (domain, resolution, the flow's) go to it
@@ -129,7 +132,7 @@ class Tracker:
     def __call__(self, envmap) -> LightSet:
         if self.method == "progressive":
             lights = progressive(envmap, self.n, sampler=self._sampler_for(envmap), **self.options)
-        elif self.method == "stable":
+        elif self.method in ("stable", "steady"):
             lights = self._stable(envmap)
         elif self.method == "accurate":
             lights = accurate(envmap, self.n, init=self._previous, **self.options)

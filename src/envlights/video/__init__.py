@@ -6,6 +6,7 @@ camera calibration. Every source is a :class:`FrameSource`: an iterator of :clas
 - :class:`VideoSource` -- a video file through PyAV, decoded to linear light (PQ, HLG, sRGB, BT.709, ...);
 - :class:`CameraSource` -- a camera through OpenCV, optionally bracketed and merged to HDR (Debevec);
 - :class:`SyntheticSource` -- sequences made from a real map (static, turn, moving-light, lamp, crossfade);
+- :class:`ChangeSource` -- lasting changes made from a real map (sun-crossing, hand-held, person, lamp-switch, pan);
 - calibration: :func:`find_image_circle`, :class:`Calibration` files, :func:`calibrate_response`,
   :func:`merge_exposures`, :func:`scale_from_luminance`;
 - :class:`PreviewWriter` -- a video of the frames with their lights drawn over them.
@@ -14,6 +15,7 @@ from ._calibration import (FIELDS, Calibration, calibrate_response, check_respon
                            load_calibration, merge_exposures, parse_calibration, save_calibration,
                            scale_from_luminance)
 from ._camera import CameraSource
+from ._changes import CHANGE_SCENES, ChangeSource
 from ._common import ON_ERROR, FrameMaker, natural_key
 from ._file import VideoSource
 from ._folder import FolderSource
@@ -25,7 +27,7 @@ from ._transfer import PRIMARIES, TRANSFERS, to_linear, ycbcr_to_rgb
 
 
 __all__ = ["Frame", "FrameSource", "open_source", "FolderSource", "VideoSource", "CameraSource", "SyntheticSource",
-           "SCENES", "parse_synthetic", "PreviewWriter", "FrameMaker", "ON_ERROR", "natural_key", "Calibration",
+           "SCENES", "parse_synthetic", "ChangeSource", "CHANGE_SCENES", "PreviewWriter", "FrameMaker", "ON_ERROR", "natural_key", "Calibration",
            "FIELDS", "load_calibration", "save_calibration", "parse_calibration", "check_response",
            "find_image_circle", "calibrate_response", "merge_exposures", "scale_from_luminance", "TRANSFERS",
            "PRIMARIES", "to_linear", "ycbcr_to_rgb"]
