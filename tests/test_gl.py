@@ -88,6 +88,39 @@ def test_a_sphere_shadow_falls_where_geometry_says_without_acne_or_peter_panning
     r.release()
 
 
+def test_shadow_edges_are_percentage_closer_filtered(gl):
+    """Hardware PCF: a shadow lookup returns the bilinear filter of the 2 x 2 nearest depth comparisons, so across
+    a shadow boundary the visibility ramps from 0 to 1 over about one shadow texel instead of stepping. With
+    coarse texels (shadow_size 32) and one light, the plane pixels within a quarter texel of the analytic
+    boundary must mostly take intermediate values (a hard lookup gives 0 or 1 at every pixel), the ramp must
+    rise with the distance into the light, and the pixels beyond 1.5 texels keep the exact lit / dark values."""
+    light = one_light([0.5, 0.6, 0.35], rgb=(2.0, 2.0, 2.0))
+    cam = Camera(width=192, height=144)
+    r = gl.Renderer(gl.builtin_scene("spheres"), cam, shadow_size=32)
+    r.set_envmap(grey_map())
+    r.set_lights(light)
+    img = r.render()
+    rgb, plane, sphere, margin, cos, _ = trace_spheres(cam, light)
+    texel = 2 * r.bounds[1] / r.shadows.tile
+    plane &= r.ids == 1
+    full = ALBEDO / np.pi * cos[..., None] * light.rgb[0]                 # unshadowed radiance
+    vis = np.divide(img[..., 0], full[..., 0], out=np.zeros(cos.shape), where=full[..., 0] > 0)
+    lit_side = rgb[..., 0] > 0
+    signed = np.where(lit_side, margin, -margin) / texel                   # texels into the light (> 0) or shadow
+    edge = plane & (np.abs(signed) < 0.25)
+    assert edge.sum() > 50
+    between = (vis[edge] > 0.02) & (vis[edge] < 0.98)
+    assert between.mean() > 0.5, between.mean()                            # hard lookups: 0
+    # the filtered edge rises into the light: mean visibility per band of signed distance, increasing
+    bands = [plane & (signed > a) & (signed <= a + 0.5) for a in (-1.5, -1.0, -0.5, 0.0, 0.5, 1.0)]
+    means = [vis[b].mean() for b in bands if b.sum() > 20]
+    assert len(means) >= 5 and np.all(np.diff(means) > 0), means
+    far = plane & (np.abs(signed) > 1.5 + 2.0)    # beyond the ramp and the bias's reach: exact values
+    np.testing.assert_allclose(vis[far & lit_side], 1.0, rtol=1e-4)
+    assert np.abs(vis[far & ~lit_side]).max() < 1e-6
+    r.release()
+
+
 def test_background_equals_the_map_in_each_pixel_direction(gl):
     rng = np.random.default_rng(3)
     env = EnvMap(rng.uniform(0.1, 5.0, (16, 32, 3)).astype(np.float32), name="noise")
@@ -185,7 +218,11 @@ def test_matches_mitsuba_rendering_the_same_lights(gl):
     r.set_envmap(grey_map())
     r.set_lights(lights)
     err = image_error(r.render(), ref, geometry_mask(cam))
-    assert err < 0.02, err
+    # measured 0.0073 (Mesa llvmpipe, Mitsuba 3.9 at 16 spp; hard shadow lookups: 0.0084, which
+    # test_shadow_edges_are_percentage_closer_filtered catches). The bound is 1.5x the measurement: the margin is for
+    # another rasteriser's sub-pixel coverage of the silhouettes and shadow edges and another Mitsuba version's
+    # sample pattern (its seed is fixed, so one version renders the same reference every run).
+    assert err < 1.5 * 0.0073, err
     r.release()
 
 

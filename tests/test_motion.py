@@ -48,7 +48,68 @@ def test_exposure_change_moves_no_light(real_map, method):
     np.testing.assert_array_equal(generate_lights(real_map.with_rgb(real_map.rgb * 2), N, method=method).directions,
                                   first.directions)
     np.testing.assert_array_equal(generate_lights(real_map, N, method=method).directions, first.directions)
-    assert _moves(method, real_map, _change("exposure", exposure=1.1)(real_map)).max() < 1e-3   # measured <= 7.5e-4
+    moves = _moves(method, real_map, _change("exposure", exposure=1.1)(real_map))
+    bound = _rounding_bound(method, real_map)
+    assert np.all(moves <= bound), (moves.max(), bound[np.argmax(moves - bound)] if bound.ndim else bound)
+
+
+#: Relative change of a pixel's luminance (and so of every cell mass, a sum of them with non-negative weights in
+#: float64) when the map is scaled by 1.1 in float32, beyond the exact factor 1.1: the scaled pixel is rounded
+#: once (u = 2^-24), and the luminance dot product of three non-negative terms rounds up to 3 times in either
+#: map (gamma_3 ~ 3u each; BLAS may order and fuse them differently on another processor, which changes which
+#: rounding happens, not this bound): |eps_j| <= u + 3u + 3u = 7u.
+_EPS = 7 * 2.0 ** -24
+
+
+def _rounding_bound(method, envmap):
+    """How far rounding alone can move each light when the map is scaled by 1.1 (degrees): a derived bound.
+
+    Sequence-point methods (progressive's warp, the lat-long CDF of halton-latlong and iid) invert normalised
+    CDFs ``F = S(x) / S(1)`` at fixed targets. Cell masses changed by relative ``|eps_j| <= eps`` change the CDF
+    by ``|dF| <= 2 eps F (1 - F) <= eps / 2`` (the float64 cumulative sums add ~1e-12, negligible). The light of
+    the changed map solves ``F'(x') = target``, i.e. ``F(x') = target - dF(x')``: it is, to first order, the
+    *unchanged* warp evaluated at a target moved by at most ``eps / 2`` in each coordinate (the conditional's
+    dependence on the row is included, since the unchanged warp is evaluated whole). So each light moves at most
+    as far as the unchanged warp moves it when its sequence point is shifted by ``eta = eps`` (twice the
+    first-order value, for the second-order term) to the corners of the box around it -- a bound per light
+    that is tight where the density is high and loose in near-black parts, where a tiny CDF change moves a
+    light far (studio: up to ~1 degree there, ~1e-5 degrees elsewhere). It is machine-independent: it depends
+    only on the map and the float32 unit roundoff.
+
+    The matched methods (median-cut, variance-min) keep their cuts (the splits compare sums whose rounding
+    is ~1e-7 relative; a split within that of a tie would move a light by a pixel, which these maps do not
+    have) and place each light at the normalised weighted mean ``c`` of its region's directions: weights
+    changed by ``|eps_j| <= eps`` move ``c`` by at most ``eps max|d_j - c| <= 2 eps``, i.e. by ``2 eps / |c|``
+    radians, and a region of 1/256 of a map spans far less than a hemisphere, so ``|c| > 0.1``: ``20 eps``.
+    """
+    if method in ("median-cut", "variance-min"):
+        return np.degrees(2 * _EPS / 0.1)
+    from scipy.stats import qmc
+
+    from envlights.lights.baselines._latlong_cdf import _cdf_lights
+    from envlights.sampling import Sampler
+
+    if method == "progressive":
+        sampler = Sampler(envmap)
+        points, warp = sampler.points("halton", N), sampler.directions
+    else:
+        if method == "iid":
+            points = np.random.default_rng(0).random((N, 2))
+        else:
+            gen = qmc.Halton(d=2, scramble=False)
+            gen.fast_forward(1)
+            points = gen.random(N)
+
+        def warp(p):
+            return _cdf_lights(envmap, len(p), p, method, None, True).directions
+    at = warp(points)
+    assert light_moves(at, generate_lights(envmap, N, method=method)).max() == 0.0   # the same points, the same warp
+    bound = np.zeros(N)
+    for da in (-_EPS, 0.0, _EPS):
+        for db in (-_EPS, 0.0, _EPS):
+            shifted = np.clip(points + [da, db], 0.0, np.nextafter(1.0, 0.0))
+            bound = np.maximum(bound, light_moves(at, warp(shifted)))
+    return bound + 1e-9             # + the direction's own float64 rounding (atan2 of ~1e-16: 1e-14 degrees)
 
 
 def test_exposure_change_does_not_touch_a_warm_start(city256):
