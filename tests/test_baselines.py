@@ -280,6 +280,30 @@ def test_variance_min_measures_distances_on_the_sphere():
     assert angle_deg(lights.directions[single], d[2]) < 1.0
 
 
+def test_variance_min_energy_is_luminance_times_solid_angle():
+    """The region energy is ``Y x pixel solid angle`` (the default 'solid-angle' weighting): one light of a map
+    uniform over the upper hemisphere sits at the solid-angle-weighted mean polar angle of its rows,
+    ``sum_i theta_i w_i / sum_i w_i`` (about 1 radian from the zenith; the plain mean row, as summing
+    luminance alone gives, is pi / 4). Exact up to rounding; the image weighting keeps the plain mean."""
+    h = 32
+    rgb = np.zeros((h, 2 * h, 3), np.float32)
+    rgb[: h // 2] = 1.0
+    envmap = EnvMap(rgb, name="upper")
+    theta = np.pi * (np.arange(h // 2) + 0.5) / h
+    w = envmap.solid_angles[: h // 2].sum(axis=1)
+    expected = np.sum(theta * w) / np.sum(w)
+    light = variance_min(envmap, 1)
+    polar = np.arccos(np.clip(light.directions[0, 1], -1.0, 1.0))
+    assert abs(polar - expected) < 1e-9, (np.degrees(polar), np.degrees(expected))
+    assert abs(expected - np.pi / 4) > np.radians(5)                       # the two weightings differ by 9 degrees
+    plain = np.arccos(np.clip(variance_min(envmap, 1, weighting="image").directions[0, 1], -1.0, 1.0))
+    assert abs(plain - np.mean(theta)) < 1e-9
+    # and with more lights the regions split the energy (Y x solid angle), not the luminance sum: every light of
+    # the constant upper half carries the rgb of its region, which sums to the map's total
+    four = variance_min(envmap, 4)
+    np.testing.assert_allclose(four.rgb.sum(axis=0), envmap.total_rgb, rtol=1e-6)
+
+
 @pytest.mark.parametrize("criterion", ["max", "sum"])
 @pytest.mark.parametrize("order", ["heap", "levels"])
 def test_variance_min_options(city, criterion, order):
