@@ -305,6 +305,31 @@ def test_flicker_is_zero_for_lights_that_are_the_pixels_and_grows_with_jitter(ci
     assert cap.min() >= 10.0 and cap.max() <= 40.0
 
 
+def test_flicker_compares_each_set_with_its_own_frame(city64):
+    """The sets are aligned with the truth by their frame number: a delayed stream (its first sets missing, as a
+    filter with a delay gives) of exact lights still scores 0, while the same exact lights labelled one frame
+    late score the map's own frame-to-frame change (its noise), far from 0."""
+    from envlights.lights import LightSet
+    from envlights.metrics import video_scores, video_truth
+
+    import cv2
+
+    small = EnvMap(cv2.resize(city64.rgb, (32, 16), interpolation=cv2.INTER_AREA), name="tiny")
+    frames = _frames(small, 8, noise=0.05)
+    truth = video_truth(frames)
+    d = small.directions.reshape(-1, 3)
+    sa = small.solid_angles.ravel()
+
+    def exact(f, label):
+        return LightSet(d, f.envmap.rgb.reshape(-1, 3) * sa[:, None], sa, f.envmap.total_rgb, frame=label)
+
+    delayed = [exact(f, f.index) for f in frames[2:]]
+    r = video_scores(delayed, truth)
+    assert r["frames"] == 6 and r["flicker"] < 1e-5 and r["mean_error"] < 1e-5
+    late = [exact(f, f.index + 1) for f in frames[:-1]]              # set of frame t presented as frame t + 1
+    assert video_scores(late, truth)["flicker"] > 1e-2
+
+
 def test_bench_video_rejects_an_unknown_sequence(capsys):
     from envlights.cli import main
 
