@@ -55,6 +55,22 @@ def test_fir_impulse_response_equals_the_taps():
     assert np.all(ys[:6] == 0) and np.all(ys[15:] == 0)
 
 
+@pytest.mark.parametrize("count", [4, 20])
+def test_fir_equals_the_convolution_of_the_edge_padded_sequence(count):
+    """Every output, the flush's included, is ``y_t = sum_k b_k x_{t + delay - k}`` over the sequence padded by
+    repeating its first state into the past and its newest (last) state into the future: exact up to the
+    rounding of a 9-term sum (1e-15). Random states make every frame differ, so repeating any other frame at
+    the end shows; ``count = 4`` is a stream no longer than the delay (every output comes from the flush)."""
+    taps = FIR_TAPS
+    x = np.random.default_rng(2).normal(size=(count, 4, 7))
+    f = FIRFilter()
+    got = [y for y in (f.push(xi) for xi in x) if y is not None] + f.flush()
+    assert len(got) == count
+    pad = np.concatenate([np.repeat(x[:1], len(taps), 0), x, np.repeat(x[-1:], len(taps), 0)])
+    want = [sum(b * pad[len(taps) + t + f.delay - k] for k, b in enumerate(taps)) for t in range(count)]
+    np.testing.assert_allclose(np.array(got), np.array(want), rtol=0, atol=1e-14)
+
+
 def test_iir_state_carried_equals_batch_filter():
     rng = np.random.default_rng(1)
     x = rng.normal(size=(40, 5, 7))
