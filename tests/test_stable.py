@@ -70,6 +70,46 @@ def test_a_lamp_switching_on_reaches_the_nearest_lights_at_once(city64):
     np.testing.assert_allclose(b.rgb.sum(axis=0), frames[1].envmap.total_rgb, rtol=1e-6)
 
 
+def _lobe_map(direction, height=32, kappa=300.0, ambient=0.05):
+    grid = EnvMap(np.ones((height, 2 * height, 3), np.float32))
+    lum = ambient + 20.0 * np.exp(kappa * (grid.directions @ np.asarray(direction, float) - 1.0))
+    return EnvMap((lum[..., None] * np.ones(3)).astype(np.float32), name="lobe")
+
+
+@pytest.mark.parametrize("make", ["StableLights", "LightStream"])
+def test_powers_are_refit_to_every_frame(make):
+    """The directions are the first frame's, the powers each frame's own: a bright lobe that moves 90 degrees
+    between two frames of equal energy takes its power with it -- the fixed lights near its new place carry at
+    least 90 % of its energy (a light's soft cell reaches 20 degrees past its bisector), those near the old place
+    lose it, and the set lights frame 2 as the pixels do (relative RMS irradiance error under 5 %, where the first
+    frame's powers are off by more than 50 %)."""
+    from conftest import irradiance_error, pixel_irradiance
+    from envlights.lights import LightSet
+    from envlights.sphere import fibonacci_sphere
+
+    a_dir, b_dir = np.array([1.0, 0.3, 0.0]), np.array([0.0, 0.3, 1.0])
+    a_dir, b_dir = a_dir / np.linalg.norm(a_dir), b_dir / np.linalg.norm(b_dir)
+    first, second = _lobe_map(a_dir), _lobe_map(b_dir)
+    np.testing.assert_allclose(first.total_rgb, second.total_rgb, rtol=1e-3)     # the lobe moved, not dimmed
+    if make == "StableLights":
+        stable = StableLights(32)
+        a, b = stable(first), stable(second)
+    else:
+        a, b = _run(LightStream(32, "stable", "none"), [Frame(0, 0.0, first, "a"), Frame(1, 1 / 22, second, "b")])
+    np.testing.assert_array_equal(a.directions, b.directions)
+    lum = np.array([0.2126, 0.7152, 0.0722])
+    lobe = float(np.sum((second.luminance - 0.05) * second.solid_angles))
+    near_b = b.directions @ b_dir > np.cos(np.radians(40))
+    near_a = b.directions @ a_dir > np.cos(np.radians(40))
+    assert (b.rgb[near_b] @ lum).sum() > 0.9 * lobe
+    assert (b.rgb[near_a] @ lum).sum() < 0.25 * (a.rgb[near_a] @ lum).sum()       # only their ambient left
+    normals = fibonacci_sphere(256)
+    truth = pixel_irradiance(second, normals)
+    assert irradiance_error(b, truth, normals) < 0.05
+    stale = LightSet(a.directions, a.rgb, a.solid_angle, second.total_rgb)
+    assert irradiance_error(stale, truth, normals) > 0.5
+
+
 @pytest.mark.parametrize("keys", [-1, 16, 2.5, "x"])
 def test_bad_key_counts_get_one_line_errors(keys):
     with pytest.raises(EnvlightsError, match="--keys"):
