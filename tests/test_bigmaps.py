@@ -137,9 +137,27 @@ def test_lights_of_a_big_map_are_those_of_its_reduction(city2k, low, method):
 
 
 def test_simple_colour_is_read_at_full_resolution(city2k, low):
-    big = EnvMap(city2k, name="c")
-    lights = generate_lights(big, 16, "progressive")
-    np.testing.assert_array_equal(big.lookup(lights.directions), EnvMap(city2k).lookup(lights.directions))
+    """'simple' colours are the full-resolution pixel in the light's direction, not the working map's block
+    average. A bright patch of 64 x 64 pixels is a checkerboard of single red and blue pixels of one luminance:
+    each 4 x 4 block of the working map averages it to purple (blue:red 3:1 and red:blue 1:3 both far from
+    pure), while every light on the patch must be red or blue (the other of the two under 15 % of its own: what
+    the set's zero-luminance colour balance may add)."""
+    rgb = city2k.copy()
+    y = 20.0 * float(rgb.max())
+    checker = (np.add.outer(np.arange(64), np.arange(64)) % 2).astype(bool)
+    patch = np.where(checker[..., None], [y / 0.2126, 0.0, 0.0], [0.0, 0.0, y / 0.0722]).astype(np.float32)
+    rgb[200:264, 1200:1264] = patch
+    big = EnvMap(rgb, name="c")
+    assert big.working.shape == (256, 512)
+    lights = generate_lights(big, 64, "progressive")
+    full = big.lookup(lights.directions)
+    on = (full[:, 1] == 0) & ((full[:, 0] == np.float32(y / 0.2126)) | (full[:, 2] == np.float32(y / 0.0722)))
+    assert on.sum() >= 16
+    assert {bool(x) for x in full[on, 0] > 0} == {True, False}             # red and blue lights both
+    red_blue = lights.rgb[on][:, [0, 2]]
+    purity = red_blue.min(axis=1) / red_blue.max(axis=1)
+    assert purity.max() < 0.15, purity
+    np.testing.assert_array_equal(full, EnvMap(rgb).lookup(lights.directions))
 
 
 def test_rotated_and_new_frames_of_a_big_map(city2k, low):
