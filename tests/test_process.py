@@ -78,8 +78,9 @@ def test_a_signal_while_the_outputs_are_written_removes_them(work, tmp_path, mon
 
 # ------------------------------------------------------------------------------------------ numba's cache
 def test_read_only_package_and_home_fall_back_to_a_private_cache(work):
-    """An unprivileged user, a copy of the package it cannot write and a home that does not exist: the command
-    works, without a traceback, numba caching in a private folder of the temporary folder."""
+    """An unprivileged user, a copy of the package it cannot write and a home that does not exist (and cannot be
+    made: it would be in the read-only folder; '/nonexistent' could be made by a root without capabilities, which
+    owns '/'): the command works, without a traceback, numba caching in a private folder of the temporary folder."""
     base = Path(tempfile.mkdtemp(prefix="envlights-ro-"))
     try:
         shutil.copytree(SRC / "envlights", base / "pkg" / "envlights",
@@ -93,15 +94,27 @@ def test_read_only_package_and_home_fall_back_to_a_private_cache(work):
         (base / "pkg").chmod(0o555)
         (base / "tmp").chmod(0o1777)
         (base / "run").chmod(0o777)
-        env = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "HOME": "/nonexistent", "TMPDIR": str(base / "tmp"),
+        env = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "HOME": str(base / "pkg" / "home"), "TMPDIR": str(base / "tmp"),
                "PYTHONPATH": str(base / "pkg")}
         cmd = [sys.executable, "-m", "envlights", "sample", "m.exr", "-n", "4", "--method", "progressive", "-o",
                "x.json", "--plot", "x.png"]
-        if os.geteuid() == 0:                  # root writes anywhere: become nobody
+        if os.geteuid() == 0:
+            # Root writes anywhere through its capabilities (CAP_DAC_OVERRIDE and friends), not through its uid:
+            # without any capability, uid 0 is held to the permission bits like any user, so it can neither write
+            # the 0444 / 0555 copy nor create a home. Dropping them (bounding set too, and the securebits that
+            # would give them back on exec) keeps the uid, so the interpreter and the venv stay reachable wherever
+            # the clone lives -- switching to another user (nobody) cannot enter a clone in a 0700 folder, nor a
+            # pyenv Python under /root.
             setpriv = shutil.which("setpriv")
             if setpriv is None:
-                pytest.fail("running as root, this test needs setpriv (util-linux) to become an unprivileged user")
-            cmd = [setpriv, "--reuid=65534", "--regid=65534", "--clear-groups", *cmd]
+                pytest.fail("running as root, this test needs setpriv (util-linux: apt-get install util-linux) to "
+                            "drop root's capabilities")
+            drop = [setpriv, "--inh-caps=-all", "--bounding-set=-all",
+                    "--securebits=+noroot,+noroot_locked,+no_setuid_fixup,+no_setuid_fixup_locked"]
+            cmd = drop + cmd
+            probe = subprocess.run(drop + ["sh", "-c", f"! touch {base / 'pkg' / 'x'} 2>/dev/null && grep CapEff "
+                                                          "/proc/self/status"], capture_output=True, text=True)
+            assert probe.returncode == 0 and probe.stdout.split()[-1] == "0" * 16, (probe.stdout, probe.stderr)
         r = subprocess.run(cmd, cwd=base / "run", env=env, capture_output=True, text=True, timeout=300)
         assert r.returncode == 0 and r.stderr == "", r.stderr
         assert len(LightSet.load(base / "run" / "x.json")) == 4
