@@ -8,7 +8,7 @@ import os
 import signal
 import subprocess
 import sys
-import time
+import threading
 import warnings
 from pathlib import Path
 
@@ -50,27 +50,43 @@ class Cluster:
                                                             os.environ.get("PYTHONPATH", "")]),
                "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
         self.env = env
+        # the scheduler's log line "Scheduler at: tcp://..." is the event that it listens: read its output as it
+        # comes (a thread copies it to the log), no polling of the scheduler file
         self.scheduler = self._start([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
-                                      "--port", "0", "--no-dashboard", "--scheduler-file", str(self.file)], "scheduler")
-        deadline = time.monotonic() + 60
-        while not self.file.exists() or not self.file.read_text().strip():
-            assert time.monotonic() < deadline, "the scheduler did not start in 60 s"
-            assert self.scheduler.poll() is None, "the scheduler exited"
-            time.sleep(0.1)
-        self.address = json.loads(self.file.read_text())["address"]
-        assert self.address.startswith("tcp://127.0.0.1:")
+                                      "--port", "0", "--no-dashboard", "--scheduler-file", str(self.file)],
+                                     "scheduler", announce="Scheduler at:")
+        self.address = self._announced.pop()
+        assert self.address.startswith("tcp://127.0.0.1:"), self.address
         for _ in range(workers):
             self.add_worker()
         self.wait_for(workers)
 
-    def _start(self, cmd, name):
+    def _start(self, cmd, name, announce=None):
         log = open(self.tmp / f"{name}-{len(self.procs)}.log", "w")
-        p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env)
+        if announce is None:
+            p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env)
+            self.procs.append(p)
+            return p
+        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=self.env, text=True)
         self.procs.append(p)
+        seen, self._announced = threading.Event(), []
+
+        def copy():
+            for line in p.stdout:
+                log.write(line)
+                log.flush()
+                if announce in line and not seen.is_set():
+                    self._announced.append(line.split(announce, 1)[1].strip())
+                    seen.set()
+            seen.set()                                   # end of output: the process exited
+
+        threading.Thread(target=copy, daemon=True).start()
+        seen.wait()
+        assert self._announced, f"{name} exited before saying '{announce}': see {log.name}"
         return p
 
     def add_worker(self):
-        p = self._start([sys.executable, "-m", "distributed.cli.dask_worker", "--scheduler-file", str(self.file),
+        p = self._start([sys.executable, "-m", "distributed.cli.dask_worker", self.address,
                          "--nthreads", "1", "--no-nanny", "--no-dashboard", "--host", "127.0.0.1",
                          "--death-timeout", "60"], "worker")
         self.workers.append(p)

@@ -2,8 +2,6 @@
 lines as `envlights video` does) and the in-process video follower (LightStream on a synthetic source)."""
 import json
 import os
-import threading
-import time
 
 import numpy as np
 import pytest
@@ -27,21 +25,22 @@ def test_follower_picks_up_lines_as_a_writer_appends_them(tmp_path):
     assert follower.poll() == []                  # no file yet: waited for
     expected = [_line(k)[1] for k in range(12)]
 
-    def writer():                                 # as envlights video: one line a frame, flushed
-        with open(path, "w") as f:
-            for k in range(12):
-                f.write(_line(k)[0])
+    # the writer (as envlights video: one line a frame, flushed) and the follower take turns, deterministically:
+    # after each flushed line the follower has exactly that line; half a line is held until its newline
+    got = []
+    with open(path, "w") as f:
+        for k in range(12):
+            text = _line(k)[0]
+            if k % 3 == 2:                        # a frame written in two pieces
+                f.write(text[:25])
                 f.flush()
-                time.sleep(0.01)
-
-    t = threading.Thread(target=writer)
-    t.start()
-    got, deadline = [], time.monotonic() + 20
-    while len(got) < 12 and time.monotonic() < deadline:
-        got += follower.poll()
-        time.sleep(0.003)
-    t.join()
-    got += follower.poll()
+                assert follower.poll() == []
+                text = text[25:]
+            f.write(text)
+            f.flush()
+            new = follower.poll()
+            assert [ls.frame for ls in new] == [k]
+            got += new
     assert [ls.frame for ls in got] == list(range(12))
     for a, b in zip(got, expected):
         np.testing.assert_allclose(a.directions, b.directions, rtol=1e-12)

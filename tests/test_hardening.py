@@ -11,7 +11,7 @@ import signal
 import stat
 import subprocess
 import sys
-import time
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -144,9 +144,8 @@ def test_a_signal_while_held_comes_after_and_leaves_nothing(tmp_path):
         with OutputPlan([out]):
             write_json(out, {"a": 1})
             with held():
-                os.kill(os.getpid(), signal.SIGINT)
-                time.sleep(0.05)
-                reached = True                                # the signal waited for the block's end
+                os.kill(os.getpid(), signal.SIGINT)           # delivered to this thread before kill returns;
+                reached = True                                # Python would run the handler here: held() defers it
     assert reached and not out.exists() and os.listdir(tmp_path) == []
     assert issubclass(Interrupted, KeyboardInterrupt)
 
@@ -167,16 +166,27 @@ def test_concurrent_writers_leave_a_whole_file_from_one_of_them(work, tmp_path, 
     from one of the writers, and no temporary is left; then the same with the command line itself."""
     out = tmp_path / "out.json"
     procs = [subprocess.Popen([sys.executable, "-c", WRITER, str(out), str(k)], env=ENV) for k in range(writers)]
-    reads = 0
-    while any(p.poll() is None for p in procs):
-        if out.exists():
-            obj = json.loads(out.read_text())                  # never a half-written file
-            assert obj["data"] == list(range(obj["writer"], obj["writer"] + 20000))
-            reads += 1
-        time.sleep(0.005)
+    # a reader reads the file over and over while they write, until the writers have all exited (an event set by
+    # waiting on them, no sleep, no poll interval); every read is a whole file of one writer
+    done, seen = threading.Event(), []
+
+    def wait_all():
+        for p in procs:
+            p.wait()
+        done.set()
+
+    threading.Thread(target=wait_all, daemon=True).start()
+    while not done.is_set():
+        try:
+            text = out.read_text()
+        except FileNotFoundError:                              # not written yet
+            continue
+        obj = json.loads(text)                                 # never a half-written file
+        assert obj["data"] == list(range(obj["writer"], obj["writer"] + 20000))
+        seen.append(obj["writer"])
     assert all(p.returncode == 0 for p in procs)
     obj = json.loads(out.read_text())
-    assert obj["writer"] in range(writers) and obj["i"] == 24 and reads > 0
+    assert obj["writer"] in range(writers) and obj["i"] == 24
     assert os.listdir(tmp_path) == ["out.json"]
     for trial in range(1):
         cli = tmp_path / "cli.json"

@@ -6,7 +6,6 @@ import stat
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import pytest
@@ -18,39 +17,48 @@ from hardening_helpers import ENV, PNG, SRC, one_error_line, run, snapshot, work
 
 
 # ------------------------------------------------------------------------------------------ signals
-def _handlers_in_place(pid) -> bool:
-    """Whether the process catches SIGTERM, which only envlights' handlers do (Python leaves it to the default)."""
-    try:
-        with open(f"/proc/{pid}/status") as f:
-            for line in f:
-                if line.startswith("SigCgt:"):
-                    return bool(int(line.split()[1], 16) & (1 << (signal.SIGTERM - 1)))
-    except OSError:
-        pass
-    return False
+#: Runs ``envlights ARGS`` as the console script does (``sys.argv[0]`` 'envlights', so the package installs its
+#: handlers first), with an import hook that sends the process the signal when module TARGET is first imported:
+#: a moment of the run chosen deterministically, not by a delay. It records that it fired in MARKER.
+TRIP = """
+import os, runpy, sys
+target, signum, marker = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+
+class Trip:
+    fired = False
+
+    @classmethod
+    def find_spec(cls, name, path=None, target_module=None):
+        if name == target and not cls.fired:
+            cls.fired = True
+            open(marker, "w").close()
+            os.kill(os.getpid(), signum)
+        return None
+
+sys.meta_path.insert(0, Trip)
+sys.argv = ["envlights", *sys.argv[4:]]
+runpy.run_module("envlights", run_name="__main__", alter_sys=True)
+"""
+
+#: The moments: numpy's import while the program starts (nothing done yet), the map's reader being imported (the
+#: command running, nothing written), pyplot's import (the lights made, the outputs about to be written).
+MOMENTS = ["numpy", "OpenEXR", "matplotlib.pyplot"]
 
 
 @pytest.mark.parametrize("signum,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_a_signal_at_any_moment_ends_in_one_line_and_leaves_nothing(work, tmp_path, signum, status):
-    """The signal comes 0.05 s, 0.3 s and 1 s after envlights' first line ran (imports still under way for the
-    first two): status 130 / 143, the one line, no file. The work (200000 lights) outlasts every delay."""
-    if not Path("/proc/self/status").exists():
-        pytest.fail("this test reads /proc/PID/status (Linux) to know when the process has started")
-    for delay in (0.05, 0.3, 1.0):
-        p = subprocess.Popen([sys.executable, "-m", "envlights", "sample", str(work / "m.exr"), "-n", "200000",
-                              "-o", "x.json", "--plot", "x.png"], cwd=tmp_path, env=ENV, stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
-        t = time.perf_counter()
-        while not _handlers_in_place(p.pid) and p.poll() is None and time.perf_counter() - t < 30:
-            time.sleep(0.002)
-        time.sleep(delay)
-        assert p.poll() is None, "the command ended before the signal"
-        p.send_signal(signum)
-        so, se = p.communicate(timeout=60)
-        assert p.returncode == status, (delay, se)
-        assert [line for line in se.splitlines() if not line.startswith("envlights: warning: ")] == \
-            ["envlights: interrupted"], (delay, se)
-        assert os.listdir(tmp_path) == [], delay
+@pytest.mark.parametrize("moment", MOMENTS)
+def test_a_signal_at_any_moment_ends_in_one_line_and_leaves_nothing(work, tmp_path_factory, signum, status, moment):
+    """The signal comes while the program starts, while the command reads its input and just before it writes
+    (each moment an import hook's, so the test waits on no clock): status 130 / 143, the one line, no file."""
+    run_dir, marker = tmp_path_factory.mktemp("run"), tmp_path_factory.mktemp("hook") / "fired"
+    r = subprocess.run([sys.executable, "-c", TRIP, moment, str(int(signum)), str(marker), "sample",
+                        str(work / "m.exr"), "-n", "4", "--method", "progressive", "-o", "x.json", "--plot", "x.png"],
+                       cwd=run_dir, env=ENV, capture_output=True, text=True, timeout=300)
+    assert marker.exists(), f"the run never imported {moment}: {r.stderr}"
+    assert r.returncode == status, r.stderr
+    assert [line for line in r.stderr.splitlines() if not line.startswith("envlights: warning: ")] == \
+        ["envlights: interrupted"], r.stderr
+    assert os.listdir(run_dir) == []
 
 
 @pytest.mark.parametrize("signum,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
@@ -63,8 +71,8 @@ def test_a_signal_while_the_outputs_are_written_removes_them(work, tmp_path, mon
         with atomic_path(path) as tmp:
             Path(tmp).write_bytes(PNG)
             assert len(os.listdir(tmp_path)) == 2             # the JSON's temporary and the plot's
-            os.kill(os.getpid(), signum)
-            time.sleep(2)
+            os.kill(os.getpid(), signum)      # the handler raises before the next line runs
+            raise AssertionError("the signal did not interrupt the plot")
 
     monkeypatch.setattr(sample, "plot_lights", plot_then_signal)
     monkeypatch.chdir(tmp_path)
