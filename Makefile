@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "envlights needs Python >= 3.11, found " + sys.version.split()[0])'
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[test,plot,reference,video,export,gl]" || { echo "warning: the Mitsuba extra (envlights[reference]) did not install: the reference-render tests fail where CI is set and are skipped otherwise"; $(PY) -m pip install -q -e ".[test,plot,video,export,gl]"; }
+	$(PY) -m pip install -q -e ".[test,plot,reference,video,export,gl]" || { echo "warning: the Mitsuba extra (envlights[reference]) did not install: the reference-render tests will fail saying so"; $(PY) -m pip install -q -e ".[test,plot,video,export,gl]"; }
 	touch $(STAMP)
 
 # System OpenGL/EGL libraries for headless rendering (Mesa llvmpipe), where missing and possible (root + apt).
@@ -53,8 +53,14 @@ demo: setup
 	$(VENV)/bin/envlights video "synthetic:turn?frames=44&width=128" -n 32 -o $(OUT)/turn-stable-32.jsonl
 	@echo "demo: light sets, pictures and a light stream in $(OUT)/"
 
+# The suite on TEST_JOBS processes (pytest-xdist; default: the cores, at most 8 -- the suite's longest tests set the
+# floor beyond that), then its own wall time (set-up excluded). Extra pytest options: make test PYTEST_ARGS="-x".
+TEST_JOBS ?= $(shell n=$$(nproc 2>/dev/null || echo 2); [ $$n -gt 8 ] && n=8; echo $$n)
+PYTEST_ARGS ?=
 test: setup node-tools bpy
-	$(PY) -m pytest
+	@start=$$(date +%s); $(PY) -m pytest -n $(TEST_JOBS) --dist worksteal -p no:cacheprovider $(PYTEST_ARGS); status=$$?; \
+	  echo "make test: wall time $$(( $$(date +%s) - start )) s on $(TEST_JOBS) processes ($$(nproc) cores, load $$(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null))"; \
+	  exit $$status
 
 bench: setup
 	@mkdir -p $(OUT)

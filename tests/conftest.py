@@ -4,7 +4,6 @@ Normals are :func:`envlights.sphere.fibonacci_sphere` (import it where needed); 
 (``src/envlights/data/hdri``) are read once and shrunk by area averaging (``small_map``).
 """
 import functools
-import os
 import signal
 import warnings
 from pathlib import Path
@@ -28,7 +27,8 @@ collect_ignore = ["bpy_probe.py"]
 ROOT = Path(__file__).resolve().parents[1]
 MAPS = ROOT / "src" / "envlights" / "data" / "hdri"
 
-#: What a missing Mitsuba says (the tests fail with it under ``CI``, skip with it elsewhere).
+#: What a missing Mitsuba says: the test fails with it (one policy for every external tool -- Mitsuba, GL, node,
+#: bpy: a missing tool is a failure that says how to install it, never a skip).
 NEED_MITSUBA = "reference renders need Mitsuba 3: pip install 'envlights[reference]'"
 
 
@@ -115,12 +115,22 @@ def angle_deg(a, b) -> np.ndarray:
 
 # --------------------------------------------------------------------------------------------- Mitsuba
 def require_mitsuba():
-    """The ``mitsuba`` module; without it the test fails where ``CI`` is set, and is skipped with the reason
-    elsewhere."""
+    """The ``mitsuba`` module; without it the test fails with the install line (whatever ``CI`` says)."""
     try:
         import mitsuba
     except ImportError:
-        if os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no"):
-            pytest.fail(NEED_MITSUBA, pytrace=False)
-        pytest.skip(NEED_MITSUBA + " (set CI=true to make this a failure)")
+        pytest.fail(NEED_MITSUBA, pytrace=False)
     return mitsuba
+
+
+# --------------------------------------------------------------------------------------------- no skips
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """The skip policy, enforced: a test that skips (a ``pytest.skip``, an ``importorskip``, a skip mark) is
+    reported as failed with its reason -- a missing tool must fail and say how to install it."""
+    outcome = yield
+    report = outcome.get_result()
+    if report.skipped and not hasattr(report, "wasxfail"):
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        report.outcome = "failed"
+        report.longrepr = f"skipped, which this suite does not allow (docs/guide/testing.md): {reason}"

@@ -1,7 +1,7 @@
 """Reference renders with Mitsuba 3 (envlights.render): analytic values, conventions, the bench.
 
-Tests that render need Mitsuba (``pip install 'envlights[reference]'``): without it they fail where ``CI`` is set (as
-``.ci/run`` sets it) and are skipped, with that line as the reason, elsewhere (``conftest.require_mitsuba``); images
+Tests that render need Mitsuba (``pip install 'envlights[reference]'``): without it they fail with that line
+(``conftest.require_mitsuba``; no skip, as for every external tool); images
 are tiny and sample counts modest so that the file runs in some seconds on 2 cores.
 """
 import sys
@@ -235,11 +235,10 @@ def test_clear_error_without_mitsuba(monkeypatch):
             call()
 
 
-@pytest.mark.parametrize("ci,outcome", [("true", pytest.fail.Exception), ("1", pytest.fail.Exception),
-                                        ("", pytest.skip.Exception), ("false", pytest.skip.Exception)])
-def test_missing_mitsuba_fails_under_ci_and_skips_with_the_reason_elsewhere(monkeypatch, ci, outcome):
+@pytest.mark.parametrize("ci", ["true", "1", "", "false"])
+def test_missing_mitsuba_fails_with_the_install_line_ci_or_not(monkeypatch, ci):
     monkeypatch.setitem(sys.modules, "mitsuba", None)
     monkeypatch.setenv("CI", ci)
-    with pytest.raises(outcome, match=r"reference renders need Mitsuba 3: pip install 'envlights\[reference\]'"):
+    with pytest.raises(pytest.fail.Exception, match=r"reference renders need Mitsuba 3: pip install 'envlights\[reference\]'"):
         require_mitsuba()
     assert NEED_MITSUBA == "reference renders need Mitsuba 3: pip install 'envlights[reference]'"
