@@ -3,6 +3,8 @@
 - Random bytes behind each format's magic, and mutated tiny valid files (bytes flipped, cut, inserted): the
   reader returns a float32 (H, W, 3) image of finite, non-negative values, or raises a one-line EnvlightsError,
   with no warning but EnvlightsWarning and nothing printed on stderr. Nothing else (no other exception).
+- Which of the two is checked where the answer is known: a valid file cut short must be refused; a valid file
+  (any finite non-negative pixels, one pixel rewritten) must load with exactly its pixels; every seed must load.
 - Round trips: write_exr / write_hdr then read_hdr give the pixels back (exactly for float EXR and PFM, within one
   mantissa step for RGBE, within half precision for half EXR).
 - The CLI: a strategy over option values run through ``main([...])`` in-process: exit 0 with a valid light set,
@@ -121,6 +123,44 @@ def test_the_seeds_are_valid_images():
     for name, data in seeds().items():
         layer = "p2" if name == "multipart.exr" else None
         assert check_decodes(data, name, layer=layer) is not None, name
+
+
+@examples(300)
+@given(case=st.sampled_from(sorted(seeds())).flatmap(
+    lambda name: st.tuples(st.just(name), st.integers(0, len(seeds()[name]) - 1))))
+def test_a_valid_file_cut_short_is_refused(case, capfd):
+    """Corrupt files that must FAIL: every seed cut anywhere before its last byte is refused with one error line
+    (a reader that returned an image of a truncated file -- zeros for the missing pixels -- fails this)."""
+    name, at = case
+    layer = "p2" if name == "multipart.exr" else None
+    assert check_decodes(seeds()[name][:at], name, layer=layer, capfd=capfd) is None, (name, at)
+
+
+def _pfm(rgb: np.ndarray) -> bytes:
+    """A little-endian PFM of ``rgb`` (H, W, 3) float32, rows bottom to top as the format stores them."""
+    h, w, _ = rgb.shape
+    return f"PF\n{w} {h}\n-1.0\n".encode() + np.ascontiguousarray(rgb[::-1], "<f4").tobytes()
+
+
+#: Near the largest float32 (3.4e38), exactly representable.
+BIG32 = float(np.float32(3e38))
+
+
+@examples(200)
+@given(img=st.integers(1, 5).flatmap(lambda h: st.integers(1, 9).flatmap(lambda w: st.lists(
+    st.floats(0, BIG32, allow_nan=False, allow_infinity=False, width=32), min_size=h * w * 3, max_size=h * w * 3).map(
+    lambda v: np.array(v, np.float32).reshape(h, w, 3)))), at=st.integers(0, 10 ** 6),
+    value=st.floats(0, BIG32, allow_nan=False, allow_infinity=False, width=32))
+def test_valid_files_load_with_their_pixels(img, at, value, capfd):
+    """Valid files that must LOAD: a PFM of any finite non-negative pixels, and the same file with one pixel's
+    four bytes rewritten to another finite non-negative float (still a valid file), decode to exactly those pixels
+    (a reader that refused every file fails this)."""
+    got = check_decodes(_pfm(img), "v.pfm", capfd=capfd)
+    assert got is not None and np.array_equal(got, img)
+    changed = img.copy()
+    changed.reshape(-1)[at % changed.size] = value
+    got = check_decodes(_pfm(changed), "v.pfm", capfd=capfd)
+    assert got is not None and np.array_equal(got, changed)
 
 
 finite = st.floats(0, 6e4, allow_nan=False, width=32)
