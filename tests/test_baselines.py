@@ -58,6 +58,26 @@ def test_registered():
 ENERGY_RTOL = {"median-cut": 1e-6, "variance-min": 1e-6, "iid": 1e-4, "halton-latlong": 1e-4}
 
 
+def assert_energy(lights, envmap, method, rows):
+    """The lights sum to the map's total_rgb to what the method can reach (a derived bound, no measurement).
+
+    Region methods sum the pixels' integrals: equal to the float32-summed total_rgb to its rounding, 1e-6. The
+    lat-long CDF methods (iid, halton-latlong) weight a pixel by ``sin(theta_c) dtheta dphi``, the pixel-centre
+    rule, where the pixel's solid angle is ``2 sin(theta_c) sin(dtheta / 2) dphi``: every row is off by the same
+    factor ``(dtheta / 2) / sin(dtheta / 2) - 1 ~ dtheta^2 / 24`` (dtheta = pi / rows), so the lights' total
+    luminance is off by ``eps = dtheta^2 / 24``; the colour balance then puts the residual, less its luminance,
+    into the channels, which leaves each channel off by ``eps Y_total`` (absolute). 10 % margin on eps for its
+    higher-order term.
+    """
+    got = lights.rgb.sum(axis=0)
+    total = np.asarray(envmap.total_rgb, dtype=np.float64)
+    if method in ("median-cut", "variance-min"):
+        np.testing.assert_allclose(got, total, rtol=1e-6)
+    else:
+        eps = (np.pi / rows) ** 2 / 24
+        np.testing.assert_allclose(got, total, rtol=1e-6, atol=1.1 * eps * float(luminance(total)))
+
+
 @pytest.mark.parametrize("method", ALL)
 def test_energy_conserved(real_map, method):
     n = 64
@@ -81,7 +101,7 @@ def test_any_n(city, method, n):
     assert len(lights) == n
     assert lights.directions.shape == (n, 3) and lights.rgb.shape == (n, 3) and lights.solid_angle.shape == (n,)
     assert np.all(np.isfinite(lights.rgb)) and np.all(np.isfinite(lights.directions))
-    np.testing.assert_allclose(lights.rgb.sum(axis=0), city.total_rgb, rtol=5e-3)
+    assert_energy(lights, city, method, city.shape[0])
 
 
 @pytest.mark.parametrize("method", ["median-cut", "variance-min"])
@@ -114,7 +134,7 @@ def test_rotated_map_goes_through_latlong(method):
         assert near.mean() > 0.8
     else:
         assert angle_deg(brightest, texel_dir) < 8.0      # a texel is 5.6 degrees wide; resampling spreads it
-    np.testing.assert_allclose(lights.rgb.sum(axis=0), turned.total_rgb, rtol=5e-3)
+    assert_energy(lights, turned, method, 32)                           # read at width 64: 32 rows
 
 
 @pytest.mark.parametrize("method", ALL)
@@ -122,7 +142,9 @@ def test_fisheye_map(method):
     """A fisheye (upper hemisphere) map: energy kept; the lights that carry energy are above the horizon."""
     envmap = EnvMap(np.ones((64, 64, 3), dtype=np.float32), Fisheye(), name="sky")
     lights = METHOD_FUNCS[method](envmap, 12, width=64)
-    np.testing.assert_allclose(lights.rgb.sum(axis=0), envmap.total_rgb, rtol=5e-3)
+    # the lights carry the energy of the lat-long map they are made from (the fisheye read at width 64; how
+    # closely that resampling keeps the fisheye's own total is the maps' business: its rim pixels, 7e-4 here)
+    assert_energy(lights, envmap.to_latlong(64), method, 32)
     lit = lights.luminance > 1e-9 * lights.luminance.sum()
     assert np.all(lights.directions[lit, 1] > -0.05)
 
@@ -407,7 +429,7 @@ def test_cdf_lights_equal_luminance(real_map, method):
     np.testing.assert_allclose(raw.luminance, real_map.total_luminance / n, rtol=1e-3)
     # ... and balancing the colours changes no light's luminance, but makes the channels sum to the map's
     np.testing.assert_allclose(balanced.luminance, raw.luminance, rtol=1e-9)
-    np.testing.assert_allclose(balanced.rgb.sum(axis=0), real_map.total_rgb, rtol=5e-3)
+    assert_energy(balanced, real_map, method, real_map.shape[0])
     assert np.abs(balanced.rgb.sum(axis=0) - real_map.total_rgb).max() <= \
         np.abs(raw.rgb.sum(axis=0) - real_map.total_rgb).max() + 1e-12
 
@@ -447,7 +469,7 @@ def test_cdf_samples_follow_the_map():
         p_texel = wts[TEXEL] / wts.sum()
         frac = np.mean((i == TEXEL[0]) & (j == TEXEL[1]))
         assert abs(frac - p_texel) < 4 * np.sqrt(p_texel * (1 - p_texel) / 2000)
-        np.testing.assert_allclose(lights.rgb.sum(axis=0), envmap.total_rgb, rtol=5e-3)
+        assert_energy(lights, envmap, method, 32)
 
 
 def test_halton_constant_map_irradiance():

@@ -28,7 +28,8 @@ def test_sample_writes_conventions_json_and_plot(tmp_path, small_exr):
     assert obj["format"] == "envlights.lights/1" and obj["method"] == "progressive" and len(obj["lights"]) == 32
     assert obj["source"] == "studio256.exr"
     rgb = np.array([l["rgb"] for l in obj["lights"]])
-    assert np.allclose(rgb.sum(0), obj["total_rgb"], rtol=5e-3)
+    # progressive lights are balanced to sum to total_rgb (float64 rounding of 32 terms) and JSON keeps every digit
+    np.testing.assert_allclose(rgb.sum(0), obj["total_rgb"], rtol=1e-12)
     assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "32 lights" in so
 
@@ -101,13 +102,14 @@ def test_clamped_pixels_are_a_warning_not_an_error(tmp_path):
     assert se.startswith("envlights: warning: ") and "neg.exr: clamped 2 pixel value(s) to 0 (1 NaN or infinite, 1 negative)" in se
 
 
-def test_help_texts():
-    rc, so, se = run("--help")
+def test_help_texts(capsys):
+    rc, so, se = run("--help")                          # one fresh process, as a user runs it
     assert rc == 0 and "sample" in so and "bench" in so
     for sub in (["sample"], ["bench"], ["bench", "speed"], ["bench", "quality"], ["bench", "motion"],
-                ["bench", "render"]):
-        rc, so, se = run(*sub, "--help")
-        assert rc == 0 and "usage: envlights " + " ".join(sub) in so and len(so) > 200
+                ["bench", "render"]):                  # the same parser in-process (a process start each is 1-2 s)
+        assert main([*sub, "--help"]) == 0
+        so = capsys.readouterr().out
+        assert "usage: envlights " + " ".join(sub) in so and len(so) > 200
 
 
 def test_bench_quality_command(tmp_path, small_exr):

@@ -88,7 +88,9 @@ def test_installed_package_version_and_imports(venv, tmp_path):
 def test_installed_commands_run_from_another_folder(venv, tmp_path):
     """`envlights bench quality` finds the shipped maps (package data) and `envlights sample` reads one."""
     exe = venv / "bin" / "envlights"
-    r = _run([exe, "bench", "quality", "-n", "2", "--methods", "median-cut", "--quiet"], cwd=tmp_path)
+    # --no-lights: the shipped maps are what is tested here, not the bench's rows of cuts and clusters (a third
+    # of the CPU time)
+    r = _run([exe, "bench", "quality", "-n", "2", "--methods", "median-cut", "--quiet", "--no-lights"], cwd=tmp_path)
     for name in ("city.exr", "forest.exr", "studio.exr", "geometric mean"):
         assert name in r.stdout
     city = _run([venv / "bin" / "python", "-c", "from envlights.maps import shipped_maps; print(shipped_maps()[0])"],

@@ -115,7 +115,11 @@ def test_total_rgb_of_constant_maps_is_the_covered_solid_angle():
         fe = EnvMap(np.ones((200, 200, 3), np.float32) * c.astype(np.float32), Fisheye(model=model))
         assert np.allclose(fe.total_rgb, 2 * np.pi * c, rtol=2e-3)
     an = EnvMap(np.ones((200, 200, 3), np.float32) * c.astype(np.float32), Angular())
-    assert np.allclose(an.total_rgb, 4 * np.pi * c, rtol=5e-3)
+    # the probe's pixels cover the whole sphere: their solid angles (float64) sum to 4 pi to rounding ...
+    np.testing.assert_allclose(an.solid_angles.sum(), 4 * np.pi, rtol=1e-6)
+    # ... and total_rgb is that sum times c, summed in float32 by BLAS: 40000 terms, each SIMD lane (>= 8 of them)
+    # adding at most 5000 in sequence, so at most 5000 float32 roundings (5000 x 2^-24 = 3e-4) in the worst case
+    np.testing.assert_allclose(an.total_rgb, 4 * np.pi * c, rtol=3e-4)
 
 
 def test_fisheye_and_angular_follow_conventions():
