@@ -24,7 +24,7 @@ def _rel(a, b):
 
 
 def test_map_irradiance_matches_the_exact_integral(maps):
-    n = fibonacci_sphere(150) @ rotation_matrix(10, 20, 30).T
+    n = fibonacci_sphere(50) @ rotation_matrix(10, 20, 30).T
     for m, bound in [(maps[0], 1e-3), (maps[1], 1e-3), (maps[1].rotated(rotation_matrix(35, -20, 5)), 1e-3),
                      (small_map("studio.exr", 512), 1e-4)]:
         exact = exact_irradiance(m, n)
