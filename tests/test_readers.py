@@ -135,22 +135,14 @@ def _in_thread(fn, timeout=20):
 
 
 def test_fifo_is_refused_without_opening_it(tmp_path):
-    """A FIFO is refused by its type, never read: the test holds it open read-write (so opening it could not
-    block) with one byte in it, and the byte is still there after both calls -- no reader took it. The thread's
-    join limit only keeps a regression from hanging the suite; a passing run never waits on it."""
-    fifo = tmp_path / "map.exr"
-    os.mkfifo(fifo)
-    fd = os.open(fifo, os.O_RDWR | os.O_NONBLOCK)
-    try:
-        os.write(fd, b"E")
-        box = _in_thread(lambda: read_hdr(fifo))
-        assert isinstance(box.get("error"), EnvlightsError)
-        assert str(box["error"]) == f"{fifo}: is a named pipe (FIFO), not a regular file"
-        box = _in_thread(lambda: main(["sample", str(fifo), "-n", "4", "-o", str(tmp_path / "x.json")]))
-        assert box.get("value") == 2 and not (tmp_path / "x.json").exists()
-        assert os.read(fd, 16) == b"E"                                     # unread
-    finally:
-        os.close(fd)
+    """Refused by its type, never read: held open read-write (no open can block), its one byte stays unread."""
+    os.mkfifo(fifo := tmp_path / "map.exr")
+    os.write(fd := os.open(fifo, os.O_RDWR | os.O_NONBLOCK), b"E")       # _in_thread's join limit: a hang guard
+    error = _in_thread(lambda: read_hdr(fifo)).get("error")
+    assert isinstance(error, EnvlightsError) and str(error) == f"{fifo}: is a named pipe (FIFO), not a regular file"
+    box = _in_thread(lambda: main(["sample", str(fifo), "-n", "4", "-o", str(tmp_path / "x.json")]))
+    assert box.get("value") == 2 and not (tmp_path / "x.json").exists() and os.read(fd, 16) == b"E"   # unread
+    os.close(fd)
 
 
 def test_directory_device_and_socket_are_refused(tmp_path):
