@@ -58,6 +58,26 @@ def test_registered():
 ENERGY_RTOL = {"median-cut": 1e-6, "variance-min": 1e-6, "iid": 1e-4, "halton-latlong": 1e-4}
 
 
+def assert_energy(lights, envmap, method, rows):
+    """The lights sum to the map's total_rgb to what the method can reach (a derived bound, no measurement).
+
+    Region methods sum the pixels' integrals: equal to the float32-summed total_rgb to its rounding, 1e-6. The
+    lat-long CDF methods (iid, halton-latlong) weight a pixel by ``sin(theta_c) dtheta dphi``, the pixel-centre
+    rule, where the pixel's solid angle is ``2 sin(theta_c) sin(dtheta / 2) dphi``: every row is off by the same
+    factor ``(dtheta / 2) / sin(dtheta / 2) - 1 ~ dtheta^2 / 24`` (dtheta = pi / rows), so the lights' total
+    luminance is off by ``eps = dtheta^2 / 24``; the colour balance then puts the residual, less its luminance,
+    into the channels, which leaves each channel off by ``eps Y_total`` (absolute). 10 % margin on eps for its
+    higher-order term.
+    """
+    got = lights.rgb.sum(axis=0)
+    total = np.asarray(envmap.total_rgb, dtype=np.float64)
+    if method in ("median-cut", "variance-min"):
+        np.testing.assert_allclose(got, total, rtol=1e-6)
+    else:
+        eps = (np.pi / rows) ** 2 / 24
+        np.testing.assert_allclose(got, total, rtol=1e-6, atol=1.1 * eps * float(luminance(total)))
+
+
 @pytest.mark.parametrize("method", ALL)
 def test_energy_conserved(real_map, method):
     n = 64
@@ -81,7 +101,7 @@ def test_any_n(city, method, n):
     assert len(lights) == n
     assert lights.directions.shape == (n, 3) and lights.rgb.shape == (n, 3) and lights.solid_angle.shape == (n,)
     assert np.all(np.isfinite(lights.rgb)) and np.all(np.isfinite(lights.directions))
-    np.testing.assert_allclose(lights.rgb.sum(axis=0), city.total_rgb, rtol=5e-3)
+    assert_energy(lights, city, method, city.shape[0])
 
 
 @pytest.mark.parametrize("method", ["median-cut", "variance-min"])
@@ -114,7 +134,7 @@ def test_rotated_map_goes_through_latlong(method):
         assert near.mean() > 0.8
     else:
         assert angle_deg(brightest, texel_dir) < 8.0      # a texel is 5.6 degrees wide; resampling spreads it
-    np.testing.assert_allclose(lights.rgb.sum(axis=0), turned.total_rgb, rtol=5e-3)
+    assert_energy(lights, turned, method, 32)                           # read at width 64: 32 rows
 
 
 @pytest.mark.parametrize("method", ALL)
@@ -122,7 +142,9 @@ def test_fisheye_map(method):
     """A fisheye (upper hemisphere) map: energy kept; the lights that carry energy are above the horizon."""
     envmap = EnvMap(np.ones((64, 64, 3), dtype=np.float32), Fisheye(), name="sky")
     lights = METHOD_FUNCS[method](envmap, 12, width=64)
-    np.testing.assert_allclose(lights.rgb.sum(axis=0), envmap.total_rgb, rtol=5e-3)
+    # the lights carry the energy of the lat-long map they are made from (the fisheye read at width 64; how
+    # closely that resampling keeps the fisheye's own total is the maps' business: its rim pixels, 7e-4 here)
+    assert_energy(lights, envmap.to_latlong(64), method, 32)
     lit = lights.luminance > 1e-9 * lights.luminance.sum()
     assert np.all(lights.directions[lit, 1] > -0.05)
 
@@ -280,6 +302,30 @@ def test_variance_min_measures_distances_on_the_sphere():
     assert angle_deg(lights.directions[single], d[2]) < 1.0
 
 
+def test_variance_min_energy_is_luminance_times_solid_angle():
+    """The region energy is ``Y x pixel solid angle`` (the default 'solid-angle' weighting): one light of a map
+    uniform over the upper hemisphere sits at the solid-angle-weighted mean polar angle of its rows,
+    ``sum_i theta_i w_i / sum_i w_i`` (about 1 radian from the zenith; the plain mean row, as summing
+    luminance alone gives, is pi / 4). Exact up to rounding; the image weighting keeps the plain mean."""
+    h = 32
+    rgb = np.zeros((h, 2 * h, 3), np.float32)
+    rgb[: h // 2] = 1.0
+    envmap = EnvMap(rgb, name="upper")
+    theta = np.pi * (np.arange(h // 2) + 0.5) / h
+    w = envmap.solid_angles[: h // 2].sum(axis=1)
+    expected = np.sum(theta * w) / np.sum(w)
+    light = variance_min(envmap, 1)
+    polar = np.arccos(np.clip(light.directions[0, 1], -1.0, 1.0))
+    assert abs(polar - expected) < 1e-9, (np.degrees(polar), np.degrees(expected))
+    assert abs(expected - np.pi / 4) > np.radians(5)                       # the two weightings differ by 9 degrees
+    plain = np.arccos(np.clip(variance_min(envmap, 1, weighting="image").directions[0, 1], -1.0, 1.0))
+    assert abs(plain - np.mean(theta)) < 1e-9
+    # and with more lights the regions split the energy (Y x solid angle), not the luminance sum: every light of
+    # the constant upper half carries the rgb of its region, which sums to the map's total
+    four = variance_min(envmap, 4)
+    np.testing.assert_allclose(four.rgb.sum(axis=0), envmap.total_rgb, rtol=1e-6)
+
+
 @pytest.mark.parametrize("criterion", ["max", "sum"])
 @pytest.mark.parametrize("order", ["heap", "levels"])
 def test_variance_min_options(city, criterion, order):
@@ -383,7 +429,7 @@ def test_cdf_lights_equal_luminance(real_map, method):
     np.testing.assert_allclose(raw.luminance, real_map.total_luminance / n, rtol=1e-3)
     # ... and balancing the colours changes no light's luminance, but makes the channels sum to the map's
     np.testing.assert_allclose(balanced.luminance, raw.luminance, rtol=1e-9)
-    np.testing.assert_allclose(balanced.rgb.sum(axis=0), real_map.total_rgb, rtol=5e-3)
+    assert_energy(balanced, real_map, method, real_map.shape[0])
     assert np.abs(balanced.rgb.sum(axis=0) - real_map.total_rgb).max() <= \
         np.abs(raw.rgb.sum(axis=0) - real_map.total_rgb).max() + 1e-12
 
@@ -423,7 +469,7 @@ def test_cdf_samples_follow_the_map():
         p_texel = wts[TEXEL] / wts.sum()
         frac = np.mean((i == TEXEL[0]) & (j == TEXEL[1]))
         assert abs(frac - p_texel) < 4 * np.sqrt(p_texel * (1 - p_texel) / 2000)
-        np.testing.assert_allclose(lights.rgb.sum(axis=0), envmap.total_rgb, rtol=5e-3)
+        assert_energy(lights, envmap, method, 32)
 
 
 def test_halton_constant_map_irradiance():

@@ -55,6 +55,22 @@ def test_fir_impulse_response_equals_the_taps():
     assert np.all(ys[:6] == 0) and np.all(ys[15:] == 0)
 
 
+@pytest.mark.parametrize("count", [4, 20])
+def test_fir_equals_the_convolution_of_the_edge_padded_sequence(count):
+    """Every output, the flush's included, is ``y_t = sum_k b_k x_{t + delay - k}`` over the sequence padded by
+    repeating its first state into the past and its newest (last) state into the future: exact up to the
+    rounding of a 9-term sum (1e-15). Random states make every frame differ, so repeating any other frame at
+    the end shows; ``count = 4`` is a stream no longer than the delay (every output comes from the flush)."""
+    taps = FIR_TAPS
+    x = np.random.default_rng(2).normal(size=(count, 4, 7))
+    f = FIRFilter()
+    got = [y for y in (f.push(xi) for xi in x) if y is not None] + f.flush()
+    assert len(got) == count
+    pad = np.concatenate([np.repeat(x[:1], len(taps), 0), x, np.repeat(x[-1:], len(taps), 0)])
+    want = [sum(b * pad[len(taps) + t + f.delay - k] for k, b in enumerate(taps)) for t in range(count)]
+    np.testing.assert_allclose(np.array(got), np.array(want), rtol=0, atol=1e-14)
+
+
 def test_iir_state_carried_equals_batch_filter():
     rng = np.random.default_rng(1)
     x = rng.normal(size=(40, 5, 7))
@@ -303,6 +319,31 @@ def test_flicker_is_zero_for_lights_that_are_the_pixels_and_grows_with_jitter(ci
     probes = shadow_probes(64)
     cap = np.degrees(np.arccos(probes.cap_cos))
     assert cap.min() >= 10.0 and cap.max() <= 40.0
+
+
+def test_flicker_compares_each_set_with_its_own_frame(city64):
+    """The sets are aligned with the truth by their frame number: a delayed stream (its first sets missing, as a
+    filter with a delay gives) of exact lights still scores 0, while the same exact lights labelled one frame
+    late score the map's own frame-to-frame change (its noise), far from 0."""
+    from envlights.lights import LightSet
+    from envlights.metrics import video_scores, video_truth
+
+    import cv2
+
+    small = EnvMap(cv2.resize(city64.rgb, (32, 16), interpolation=cv2.INTER_AREA), name="tiny")
+    frames = _frames(small, 8, noise=0.05)
+    truth = video_truth(frames)
+    d = small.directions.reshape(-1, 3)
+    sa = small.solid_angles.ravel()
+
+    def exact(f, label):
+        return LightSet(d, f.envmap.rgb.reshape(-1, 3) * sa[:, None], sa, f.envmap.total_rgb, frame=label)
+
+    delayed = [exact(f, f.index) for f in frames[2:]]
+    r = video_scores(delayed, truth)
+    assert r["frames"] == 6 and r["flicker"] < 1e-5 and r["mean_error"] < 1e-5
+    late = [exact(f, f.index + 1) for f in frames[:-1]]              # set of frame t presented as frame t + 1
+    assert video_scores(late, truth)["flicker"] > 1e-2
 
 
 def test_bench_video_rejects_an_unknown_sequence(capsys):
