@@ -31,7 +31,8 @@ the global 64-light progressive set's on the eight maps of ../shared/data/hdri, 
 factor a cut (docs/readme/lights.md). A light's solid angle is its pool solid angle times ``P / (J + 1)`` with J
 the pool index of the cut's last light: the first J + 1 pool lights restricted to the cap are an equal-power set
 of J + 1 lights there. Were a cap to hold no pool light but some energy (a cap over a part of the map holding
-less than one pool light's energy), its list is one light at its axis carrying that energy.
+less than one pool light's energy), its list is one light carrying that energy at the luminance-weighted mean
+direction of the cap's lit pixels (its axis if that mean is zero).
 
 Laid out for a GPU: one flat light array (all cuts' lists one after the other), per-cut ``offsets`` and
 ``counts``, the table of cut indices; :meth:`CutSet.save` writes them as ``.npz`` (with a float32 ``packed``
@@ -188,8 +189,10 @@ class CutSet:
 
     def energy_error(self) -> float:
         """Largest relative per-channel difference between a cut's lights' sum and the map's energy in the cut."""
-        sums = np.add.reduceat(self.rgb, self.offsets, axis=0) if len(self.rgb) else np.zeros_like(self.cut_rgb)
-        sums = np.where(self.counts[:, None] > 0, sums, 0.0)
+        # a light's cut from the counts (np.add.reduceat would index past the end where the last cuts are empty,
+        # as on a map lit by one pixel, and repeats a light for an empty cut in the middle)
+        owner = np.repeat(np.arange(len(self.counts)), self.counts)
+        sums = np.stack([np.bincount(owner, self.rgb[:, c], len(self.counts)) for c in range(3)], axis=1)
         scale = np.where(self.cut_rgb > 0, self.cut_rgb, 1.0)
         return float(np.max(np.abs(sums - self.cut_rgb) / scale))
 
@@ -278,12 +281,12 @@ def angular_cuts(envmap, pool: int = POOL, cuts: int = CUTS, per_cut: int = PER_
     rgb = pool_lights.rgb[pool_idx].astype(np.float64)
     sa_pool = (pool_lights.solid_angle if pool_lights.solid_angle is not None
                else np.full(pool, 4.0 * np.pi / pool))[pool_idx]
-    if len(empty):                      # no pool light in a lit cap: one light at its axis (module doc)
+    if len(empty):                      # no pool light in a lit cap: one light at its lit centroid (module doc)
         cut_idx = np.concatenate([cut_idx, empty])
         order = np.argsort(cut_idx, kind="stable")
         cut_idx = cut_idx[order]
         pool_idx = np.concatenate([pool_idx, np.full(len(empty), -1)])[order]
-        dirs = np.concatenate([dirs, axes[empty]])[order]
+        dirs = np.concatenate([dirs, _cap_centroids(envmap, axes[empty], np.cos(half[empty]))])[order]
         rgb = np.concatenate([rgb, np.ones((len(empty), 3))])[order]
         sa_pool = np.concatenate([sa_pool, 2.0 * np.pi * (1.0 - np.cos(half[empty]))])[order]
         counts = np.bincount(cut_idx, minlength=cuts)
@@ -297,6 +300,22 @@ def angular_cuts(envmap, pool: int = POOL, cuts: int = CUTS, per_cut: int = PER_
                   source=envmap.name, extra={"pool": pool, "per_cut": per_cut, "margin_deg": float(margin_deg),
                                              "rings": rings,
                                              "sequence": pool_lights.extra.get("sequence", sequence)})
+
+
+def _cap_centroids(envmap, axes, cos_half):
+    """The luminance-weighted mean direction of the pixels whose centre lies in each cap (the axis where it has
+    none with light): where a cap with energy holds no pool light, its one light goes there."""
+    m = envmap.working
+    lit = (m.luminance > 0) & (m.solid_angles > 0)
+    d = m.directions[lit]
+    w = (m.luminance[lit] * m.solid_angles[lit]).astype(np.float64)
+    out = np.array(axes, dtype=np.float64)
+    for k in range(len(out)):
+        mom = (w * (d @ axes[k] >= cos_half[k])) @ d
+        norm = float(np.linalg.norm(mom))
+        if norm > 0:
+            out[k] = mom / norm
+    return out
 
 
 @njit(cache=True)

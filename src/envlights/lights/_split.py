@@ -30,6 +30,7 @@ import warnings
 import numpy as np
 
 from ..errors import EnvlightsError, EnvlightsWarning
+from ..sphere import fibonacci_sphere
 from ._accurate import accurate
 from ._lightset import LightSet
 from ._progressive import progressive
@@ -39,23 +40,31 @@ SPREAD_DEG = 3.0
 
 
 def split_threshold(envmap, n_strong: int, spread_deg: float = SPREAD_DEG) -> float:
-    """The radiance ``tau`` (luminance) above which the map's pixels cover ``n_strong`` cones of ``spread_deg``."""
+    """The radiance ``tau`` (luminance) above which the map's pixels cover ``n_strong`` cones of ``spread_deg``.
+
+    The brightest pixels are taken until they cover that solid angle (at least one pixel, so that a map whose
+    pixels are wider than the cones -- a small map with a sun in one pixel -- still gives its sun to the strong
+    lights); ``tau`` is the luminance of the next pixel. Where the lit pixels cover less than the cones (a map lit
+    by a few pixels over black) ``tau`` is 0: the whole map is strong.
+    """
     omega = n_strong * 2.0 * math.pi * (1.0 - math.cos(math.radians(spread_deg)))
     y = envmap.luminance.ravel()
     sa = envmap.solid_angles.ravel()
     order = np.argsort(-y, kind="stable")
     covered = np.cumsum(sa[order])
-    k = int(np.searchsorted(covered, omega))
+    k = int(np.searchsorted(covered, omega)) + 1
     return float(y[order[min(k, len(order) - 1)]])
 
 
 def split_map(envmap, tau: float):
     """The map's strong and weak parts at the threshold ``tau``: two maps of the same geometry, summing to it."""
     y = envmap.luminance
+    # the weak part first, L tau / Y: as 1 - (Y - tau) / Y it would lose the digits of tau / Y to cancellation
+    # (a 1e5 sun over a sky of 1 kept its weak part to 1e-2 of tau in float32); L_s = L - L_w >= 0 since tau / Y < 1
     with np.errstate(divide="ignore", invalid="ignore"):
-        f = np.where(y > tau, (y - np.float32(tau)) / y, np.float32(0.0)).astype(np.float32)
-    strong_rgb = envmap.rgb * f[..., None]
-    return envmap.with_rgb(strong_rgb), envmap.with_rgb(envmap.rgb - strong_rgb)
+        g = np.where(y > tau, np.float32(tau) / y, np.float32(1.0)).astype(np.float32)
+    weak_rgb = envmap.rgb * g[..., None]
+    return envmap.with_rgb(envmap.rgb - weak_rgb), envmap.with_rgb(weak_rgb)
 
 
 def strong_weak(envmap, n_strong: int = 72, n_weak: int = 5000, spread_deg: float = SPREAD_DEG,
@@ -94,9 +103,12 @@ def strong_weak(envmap, n_strong: int = 72, n_weak: int = 5000, spread_deg: floa
                      np.zeros(int(n_strong)))
     else:
         s = accurate(strong_map, int(n_strong))
-    if not weak_map.total_luminance > 0:
-        raise EnvlightsError(f"{envmap.name}: nothing is left for the weak lights (the map is all above its threshold)")
-    w = progressive(weak_map, int(n_weak), sequence=sequence)
+    if not np.max(weak_map.total_rgb) > 0:     # a map lit by a few pixels over black: all of it is strong
+        warnings.warn(f"{envmap.name}: the map's light lies in fewer pixels than the {int(n_strong)} strong lights "
+                      "cover; the weak lights carry no power", EnvlightsWarning, stacklevel=2)
+        w = LightSet(fibonacci_sphere(int(n_weak)), np.zeros((int(n_weak), 3)), np.zeros(int(n_weak)))
+    else:
+        w = progressive(weak_map, int(n_weak), sequence=sequence)
     sa_w = w.solid_angle if w.solid_angle is not None else np.zeros(len(w))
     sa_s = s.solid_angle if s.solid_angle is not None else np.zeros(len(s))
     return LightSet(np.vstack([s.directions, w.directions]), np.vstack([s.rgb, w.rgb]), np.concatenate([sa_s, sa_w]),
