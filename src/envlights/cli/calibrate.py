@@ -86,7 +86,10 @@ def cmd_calibrate(args) -> int:
     if (args.bracket is None) != (args.times is None):
         raise EnvlightsError("--bracket and --times go together")
     rgb = _first_frame(args.frame)
-    cx, cy, radius = find_image_circle(rgb, threshold=args.threshold)
+    try:
+        cx, cy, radius = find_image_circle(rgb, threshold=args.threshold)
+    except EnvlightsError as exc:                        # say which frame
+        raise EnvlightsError(f"{args.frame}: {exc}") from None
     cal = Calibration(projection="fisheye", cx=round(cx, 3), cy=round(cy, 3), radius=round(radius, 3),
                       fov=args.fov, lens=args.lens, rotate=args.rotate)
     if args.known_luminance is not None:

@@ -172,7 +172,8 @@ def find_image_circle(image, threshold: float | None = None) -> tuple[float, flo
     are not on the image border, so a circle that the sensor crops is still found. The outline runs through the
     centres of the outermost lit pixels; as pixels only partly inside the circle are lit too, these lie on the edge
     to a fraction of a pixel. On fish-eye images made from real maps (tests) centre and radius come within 0.3
-    pixel.
+    pixel. A frame whose lit region is not a disc -- a lat-long map, an ordinary photo -- is refused with a
+    one-line :class:`EnvlightsError` (:func:`_check_circle` says the tests and their bounds).
     """
     import cv2
 
@@ -196,7 +197,8 @@ def find_image_circle(image, threshold: float | None = None) -> tuple[float, flo
     keep = (pts[:, 0] > 0) & (pts[:, 0] < w - 1) & (pts[:, 1] > 0) & (pts[:, 1] < h - 1)
     pts = pts[keep]
     if len(pts) < 8:
-        raise EnvlightsError("image circle: the lit region fills the frame (no circle edge inside the image)")
+        raise EnvlightsError(f"image circle: {NO_CIRCLE}: the lit region fills the frame (no circle edge inside the "
+                             f"image){NOT_FISHEYE}")
     x, y = pts[:, 0] + 0.5, pts[:, 1] + 0.5                 # pixel centres
     a = np.stack([x, y, np.ones_like(x)], axis=1)
     sol, *_ = np.linalg.lstsq(a, x * x + y * y, rcond=None)
@@ -204,7 +206,46 @@ def find_image_circle(image, threshold: float | None = None) -> tuple[float, flo
     r = math.sqrt(max(sol[2] + cx * cx + cy * cy, 0.0))
     if not r > 2:
         raise EnvlightsError("image circle: no circle found (the lit region is too small)")
+    _check_circle(x, y, cx, cy, r, mask, hull)
     return float(cx), float(cy), float(r)
+
+
+#: What a frame without a fish-eye circle is told, and the hint after it.
+NO_CIRCLE = "no fish-eye image circle in the frame"
+NOT_FISHEYE = ("; calibrate reads a fish-eye frame, a lit disc on a dark surround (not a lat-long map or an ordinary "
+               "photo); for a fish-eye whose rim is dark, lower --threshold")
+
+
+def _check_circle(x, y, cx, cy, r, mask, hull) -> None:
+    """Refuse a fitted circle that is not the frame's lit region (a lat-long map, an ordinary photo).
+
+    A fish-eye frame's lit region is a disc (cropped by the sensor, perhaps): the outline points are centres of
+    pixels the circle's edge crosses, so each lies within half a pixel diagonal (0.71 px) of the edge, plus the
+    chords of the hull between them; the hull and the disc differ by a band of about a pixel along the visible
+    arc; the lens axis meets the sensor (the centre lies in the frame); beyond the edge the surround is dark.
+    The bounds allow twice that: 2 px (and 1 % of r for a soft edge) from the circle, a 2-pixel band (twice the
+    outline's point count plus 16 pixels), at most 1 % of the lit pixels more than 2 px outside the circle. On
+    fish-eye images made from the shipped maps the residual is under 0.9 px and the band about 0.5 a point; on
+    the shipped lat-long maps the residual is 18 px or more and the band 6 or more a point.
+    """
+    h, w = mask.shape
+    why = None
+    resid = float(np.max(np.abs(np.hypot(x - cx, y - cy) - r)))
+    yy, xx = np.mgrid[0:h, 0:w]
+    dist = np.hypot(xx + 0.5 - cx, yy + 0.5 - cy)
+    mismatch = int(np.count_nonzero((dist <= r) != hull.astype(bool)))
+    lit = mask.astype(bool)
+    outside = int(np.count_nonzero(lit & (dist > r + 2.0)))
+    if resid > 2.0 + 0.01 * r:
+        why = f"the lit region's edge is {resid:.1f} px from the best circle (radius {r:.1f} px): it is not round"
+    elif mismatch > 2 * len(x) + 16:
+        why = f"{mismatch} pixels differ between the lit region and the circle (radius {r:.1f} px)"
+    elif outside > 0.01 * np.count_nonzero(lit):
+        why = f"{outside} lit pixels lie outside the circle (radius {r:.1f} px)"
+    elif not (0.0 <= cx <= w and 0.0 <= cy <= h):
+        why = f"the fitted centre ({cx:.1f}, {cy:.1f}) lies outside the {w} x {h} frame"
+    if why is not None:
+        raise EnvlightsError(f"image circle: {NO_CIRCLE}: {why}{NOT_FISHEYE}")
 
 
 # ------------------------------------------------------------------------------------------ response and merge
