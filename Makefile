@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "envlights needs Python >= 3.11, found " + sys.version.split()[0])'
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[test,plot,reference,video,export,gl]" || { echo "warning: the Mitsuba extra (envlights[reference]) did not install: the reference-render tests fail where CI is set and are skipped otherwise"; $(PY) -m pip install -q -e ".[test,plot,video,export,gl]"; }
+	$(PY) -m pip install -q -e ".[test,plot,reference,video,export,batch,gl]" || { echo "warning: the Mitsuba extra (envlights[reference]) did not install: the reference-render tests fail where CI is set and are skipped otherwise"; $(PY) -m pip install -q -e ".[test,plot,video,export,batch,gl]"; }
 	touch $(STAMP)
 
 # System OpenGL/EGL libraries for headless rendering (Mesa llvmpipe), where missing and possible (root + apt).

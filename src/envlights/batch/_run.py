@@ -67,13 +67,25 @@ class Summary:
         return out
 
 
+#: What a run on a cluster says where Dask is missing (the ``batch`` extra carries it).
+NEED_DASK = ("dask.distributed: not installed, and a batch on a Dask cluster needs it: pip install "
+             "'envlights[batch]' (or --workers 0 runs the batch in this process)")
+
+
+def require_distributed(message: str = NEED_DASK):
+    """The ``distributed`` module, or a one-line :class:`EnvlightsError` (``message``: which extra installs it)."""
+    try:
+        import distributed
+    except ImportError:                  # missing, or dask beneath it missing or broken
+        raise EnvlightsError(message) from None
+    return distributed
+
+
 def _client(scheduler, workers):
     """A dask.distributed Client: of the cluster at ``scheduler``, else of a new LocalCluster of ``workers``
     processes (one thread each) on the loopback address."""
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError:
-        raise EnvlightsError("batch runs need dask.distributed: pip install 'envlights[export]'") from None
+    distributed = require_distributed()
+    Client, LocalCluster = distributed.Client, distributed.LocalCluster
     if scheduler is not None:
         try:
             return Client(scheduler, timeout="20s"), None
@@ -148,6 +160,8 @@ def run_batch(inputs, outdir, n: int, method: str = "accurate", *, options=None,
     Summary
     """
     t0 = time.perf_counter()
+    if not sequential:
+        require_distributed()                # before anything is written
     exports = list(exports)
     for fmt in exports:
         if fmt not in FORMATS:
@@ -276,8 +290,7 @@ def _execute(tasks, summary, manifest, outdir, exports, scale, scheduler, worker
 
 
 def _distributed(tasks, summary, settle, scheduler, workers, timeout) -> None:
-    from distributed import as_completed
-
+    as_completed = require_distributed().as_completed
     client, cluster = _client(scheduler, workers)
     try:
         summary.workers = len(client.scheduler_info().get("workers", {}))

@@ -123,10 +123,13 @@ def add_parser(sub) -> None:
     v.set_defaults(func=cmd_bench_video)
 
 
-    bb = bsub.add_parser("batch", help="batch throughput on 1 and 2 local Dask workers, scheduler overhead",
-                         description="Time the batch's map task over COUNT maps (made from the shipped maps) on a "
-                                     "local Dask cluster of 1, then 2 worker processes (127.0.0.1), after a warm-up; "
-                                     "and the scheduler's overhead per no-op task. Run it on a quiet machine.")
+    bb = bsub.add_parser("batch", help="batch throughput on 1 and 2 local Dask workers against plain processes, "
+                                       "scheduler overhead",
+                         description="Time the batch's map task over COUNT maps (made from the shipped maps) in 1, "
+                                     "then 2 plain processes (the machine's ceiling, no Dask) and on a local Dask "
+                                     "cluster of as many worker processes (127.0.0.1), each after a warm-up; and the "
+                                     "scheduler's overhead per no-op task. Floor: Dask's speed-up >= 0.85 x the "
+                                     "ceiling (and >= 1.6 x on 4 or more real cores).")
     bb.add_argument("--maps", type=_positive_int, default=16, help="maps a run (default 16)")
     bb.add_argument("-n", type=_positive_int, default=64, help="lights a map (default 64)")
     bb.add_argument("--method", default="accurate", help="light method (default accurate)")
@@ -381,10 +384,7 @@ def cmd_bench_batch(args) -> int:
     result = batch_throughput(args.maps, args.n, tuple(args.workers), args.method, args.width, progress=True)
     print(f"envlights bench batch -- {args.maps} maps of {args.width} x {args.width // 2}, n = {args.n} "
           f"({args.method}), LocalCluster on 127.0.0.1, one thread a worker -- {result['machine']}")
-    print(format_batch(result))
-    if len(result["rows"]) > 1:
-        print(f"target: {result['rows'][-1]['workers']} workers >= 1.6 x one: "
-              f"{result['rows'][-1]['speedup']:.2f} x ({'met' if result['rows'][-1]['speedup'] >= 1.6 else 'NOT met'})")
+    print(format_batch(result))                   # with the floors: against the plain processes' ceiling, and 1.6 x
     with plan:
         if args.json:
             write_json(args.json, result)
