@@ -44,16 +44,20 @@ def split_threshold(envmap, n_strong: int, spread_deg: float = SPREAD_DEG) -> fl
 
     The brightest pixels are taken until they cover that solid angle (at least one pixel, so that a map whose
     pixels are wider than the cones -- a small map with a sun in one pixel -- still gives its sun to the strong
-    lights); ``tau`` is the luminance of the next pixel. Where the lit pixels cover less than the cones (a map lit
-    by a few pixels over black) ``tau`` is 0: the whole map is strong.
+    lights); ``tau`` is the luminance of the brightest pixel dimmer than all of them (so that pixels as bright as
+    the last one taken, a sun of several equal pixels, are all above it). Where the lit pixels cover less than the
+    cones (a map lit by a few pixels over black) ``tau`` is 0: the whole map is strong. Where no pixel is dimmer
+    (a flat map) ``tau`` is the map's one level: nothing is above it.
     """
     omega = n_strong * 2.0 * math.pi * (1.0 - math.cos(math.radians(spread_deg)))
     y = envmap.luminance.ravel()
     sa = envmap.solid_angles.ravel()
     order = np.argsort(-y, kind="stable")
     covered = np.cumsum(sa[order])
-    k = int(np.searchsorted(covered, omega)) + 1
-    return float(y[order[min(k, len(order) - 1)]])
+    values = y[order]                                           # descending
+    last = values[min(int(np.searchsorted(covered, omega)), len(values) - 1)]
+    dimmer = int(np.searchsorted(-values, -last, side="right"))   # the first pixel below the last one taken
+    return float(values[dimmer] if dimmer < len(values) else last)
 
 
 def split_map(envmap, tau: float):

@@ -110,12 +110,13 @@ class FIRFilter(LightFilter):
         out = []
         if self._buf is None:
             return out
+        held = min(self.delay, self._count)       # frames pushed and not yet output
         last = self._buf[self._pos].copy()
-        for _ in range(min(self.delay, self._count)):
-            self._insert(last)
-            out.append(self._output())
+        for _ in range(self.delay):               # output k of the flush is centred on frame count - 1 + k - delay:
+            self._insert(last)                    # the last `held` are those frames' (a stream shorter than the
+            out.append(self._output())            # delay too)
         self._buf, self._count = None, 0
-        return out
+        return out[self.delay - held:]
 
 
 class IIRFilter(LightFilter):

@@ -120,7 +120,11 @@ class LightStream:
         raw = self.tracker(envmap)
         self._count += 1
         sa = raw.solid_angle if raw.solid_angle is not None else np.zeros(len(raw))
-        state = np.concatenate([raw.directions, raw.rgb, sa[:, None]], axis=1)
+        # the powers filtered as shares of the frame's luminance (each output is scaled to its own frame's total):
+        # a frame 100 x brighter than its neighbours would otherwise drive a filter's negative taps below zero
+        y_total = float(np.asarray(envmap.total_rgb, dtype=np.float64) @ LUMINANCE)
+        share = raw.rgb / (y_total if y_total > 0 else 1.0)
+        state = np.concatenate([raw.directions, share, sa[:, None]], axis=1)
         self._meta.append((index, getattr(frame, "time", None), getattr(frame, "name", ""),
                            np.asarray(envmap.total_rgb, dtype=np.float64), envmap.name, raw.extra))
         time = getattr(frame, "time", None)
