@@ -412,3 +412,29 @@ def test_fir_flush_of_a_stream_shorter_than_its_delay_centres_each_output_on_its
     for t, y in enumerate(out):
         padded = [x[min(max(t + f.delay - k, 0), 1)] for k in range(len(f.taps))]
         assert y == pytest.approx(sum(b * v for b, v in zip(f.taps, padded)), rel=1e-12)
+
+
+def test_cuts_of_a_map_without_light_are_empty():
+    """The weak part of a point map holds nothing: its cuts are empty lists (they made Warp2D raise)."""
+    rgb = np.zeros((8, 16, 3), np.float32)
+    rgb[2, 3] = 50.0
+    envmap = EnvMap(rgb)
+    _, weak = split_map(envmap, 0.0)
+    c = angular_cuts(weak, pool=100, cuts=16, per_cut=4)
+    assert len(c) == 16 and c.counts.sum() == 0 and np.all(c.cut_rgb == 0) and c.energy_error() == 0.0
+
+
+def test_render_strong_lights_and_cuts_of_a_point_map(tmp_path, capsys):
+    """``render --cuts auto --strong K`` on a point map (the cuts of the empty weak part) and on a flat map (no
+    strong part): an image, exit 0."""
+    from gl_helpers import require_gl
+
+    require_gl()                                             # missing GL: a failure with the install line
+    for name, rgb in (("point.exr", np.zeros((16, 32, 3), np.float32)), ("flat.exr", np.ones((16, 32, 3), np.float32))):
+        if name == "point.exr":
+            rgb[5, 9] = 200.0
+        path = _write(tmp_path, EnvMap(rgb, name=name))
+        out = tmp_path / f"{name}.png"
+        assert main(["render", "--env", str(path), "--strong", "2", "--cuts", "auto", "--size", "32x24",
+                     "-o", str(out)]) == 0, capsys.readouterr().err
+        assert out.stat().st_size > 0

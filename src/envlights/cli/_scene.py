@@ -209,9 +209,9 @@ def lights_frames(args, env=None) -> list:
             if not args.strong:      # the cuts are all the lighting
                 return [(LightSet(np.zeros((0, 3)), np.zeros((0, 3))), None)]
             env = load_env(args) if env is None else env
-            from ..lights import accurate
+            from ..lights import strong_lights
 
-            strong = accurate(_split(args, env)[0], args.strong)
+            strong = strong_lights(_split(args, env)[0], args.strong)
             return [(strong, None)]
     if args.lights is not None:
         from ..render.gl import read_light_sets

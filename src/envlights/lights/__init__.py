@@ -20,9 +20,10 @@ from ._cuts_io import load_cuts
 from ._lightset import FORMAT, LightSet
 from ._methods import METHODS, generate_lights
 from ._progressive import COLOURS, progressive
-from ._split import split_map, split_threshold, strong_weak
+from ._split import split_map, split_threshold, strong_lights, strong_weak
 from ._voronoi import lloyd_points, voronoi_cells
 
 __all__ = ["LightSet", "FORMAT", "METHODS", "generate_lights", "progressive", "accurate", "COLOURS",
            "balance_colour", "voronoi_cells", "lloyd_points", "nearest", "CutSet", "angular_cuts", "cut_geometry",
-           "lut_lookup", "load_cuts", "cluster_lights", "strong_weak", "split_map", "split_threshold"]
+           "lut_lookup", "load_cuts", "cluster_lights", "strong_weak", "strong_lights", "split_map",
+           "split_threshold"]

@@ -30,7 +30,8 @@ energy at each distance from the axis. With m = 64 this cuts the irradiance erro
 the global 64-light progressive set's on the eight maps of ../shared/data/hdri, against 0.54 - 1.06 with one
 factor a cut (docs/readme/lights.md). A light's solid angle is its pool solid angle times ``P / (J + 1)`` with J
 the pool index of the cut's last light: the first J + 1 pool lights restricted to the cap are an equal-power set
-of J + 1 lights there. Were a cap to hold no pool light but some energy (a cap over a part of the map holding
+of J + 1 lights there. A map without light (the weak part of a map lit by a few pixels) has every list empty.
+Were a cap to hold no pool light but some energy (a cap over a part of the map holding
 less than one pool light's energy), its list is one light carrying that energy at the luminance-weighted mean
 direction of the cap's lit pixels (its axis if that mean is zero).
 
@@ -262,6 +263,8 @@ def angular_cuts(envmap, pool: int = POOL, cuts: int = CUTS, per_cut: int = PER_
     CutSet
     """
     pool, cuts, per_cut, lut_size, rings = check_cut_options(pool, cuts, per_cut, lut_size, rings, margin_deg)
+    if pool_lights is None and not np.max(envmap.total_rgb) > 0:
+        return _no_light(envmap, cuts, lut_size, margin_deg, per_cut, pool, rings, sequence)
     if pool_lights is None:
         pool_lights = progressive(envmap, pool, sequence=sequence, sampler=sampler)
     elif len(pool_lights) != pool:
@@ -300,6 +303,18 @@ def angular_cuts(envmap, pool: int = POOL, cuts: int = CUTS, per_cut: int = PER_
                   source=envmap.name, extra={"pool": pool, "per_cut": per_cut, "margin_deg": float(margin_deg),
                                              "rings": rings,
                                              "sequence": pool_lights.extra.get("sequence", sequence)})
+
+
+def _no_light(envmap, cuts, lut_size, margin_deg, per_cut, pool, rings, sequence) -> CutSet:
+    """The cuts of a map without light (the weak part of a map lit by a few pixels): every list empty."""
+    axes, lut, served = cut_geometry(cuts, lut_size)
+    half = np.minimum(np.pi, 0.5 * np.pi + served + math.radians(margin_deg))
+    zero = np.zeros(cuts, np.int64)
+    return CutSet(axes.copy(), half, served.copy(), zero, zero.copy(), np.zeros((0, 3)), np.zeros((0, 3)),
+                  np.zeros(0), np.zeros(0, np.int64), np.zeros((cuts, 3)), lut.copy(),
+                  np.asarray(envmap.total_rgb, dtype=np.float64), source=envmap.name,
+                  extra={"pool": pool, "per_cut": per_cut, "margin_deg": float(margin_deg), "rings": rings,
+                         "sequence": sequence})
 
 
 def _cap_centroids(envmap, axes, cos_half):

@@ -71,6 +71,17 @@ def split_map(envmap, tau: float):
     return envmap.with_rgb(envmap.rgb - weak_rgb), envmap.with_rgb(weak_rgb)
 
 
+def strong_lights(strong_map, n_strong: int) -> LightSet:
+    """``accurate`` lights of a map's strong part (:func:`split_map`); where the part is empty (a flat map: no
+    pixel above the threshold) ``n_strong`` lights without power, with a warning."""
+    if not np.max(strong_map.total_rgb) > 0:
+        warnings.warn(f"{strong_map.name}: no pixel is brighter than the others; the strong lights carry no power",
+                      EnvlightsWarning, stacklevel=3)
+        return LightSet(np.tile([[0.0, 1.0, 0.0]], (int(n_strong), 1)), np.zeros((int(n_strong), 3)),
+                        np.zeros(int(n_strong)))
+    return accurate(strong_map, int(n_strong))
+
+
 def strong_weak(envmap, n_strong: int = 72, n_weak: int = 5000, spread_deg: float = SPREAD_DEG,
                 sequence: str = "halton") -> LightSet:
     """``n_strong`` strong lights and ``n_weak`` weak ones, strong first (module doc).
@@ -100,13 +111,7 @@ def strong_weak(envmap, n_strong: int = 72, n_weak: int = 5000, spread_deg: floa
     tau = split_threshold(envmap, int(n_strong), spread_deg)
     strong_map, weak_map = split_map(envmap, tau)
     share = float(strong_map.total_luminance / envmap.total_luminance)
-    if not strong_map.total_luminance > 0:
-        warnings.warn(f"{envmap.name}: no pixel is brighter than the others; the strong lights carry no power",
-                      EnvlightsWarning, stacklevel=2)
-        s = LightSet(np.tile([[0.0, 1.0, 0.0]], (int(n_strong), 1)), np.zeros((int(n_strong), 3)),
-                     np.zeros(int(n_strong)))
-    else:
-        s = accurate(strong_map, int(n_strong))
+    s = strong_lights(strong_map, int(n_strong))
     if not np.max(weak_map.total_rgb) > 0:     # a map lit by a few pixels over black: all of it is strong
         warnings.warn(f"{envmap.name}: the map's light lies in fewer pixels than the {int(n_strong)} strong lights "
                       "cover; the weak lights carry no power", EnvlightsWarning, stacklevel=2)
