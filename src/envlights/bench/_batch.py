@@ -219,8 +219,8 @@ def format_batch(result: dict) -> str:
     if v is not None:
         k = v["workers"]
         lines.append(f"ceiling: {k} plain processes (no Dask) run {v['ceiling']:.2f} x one on this machine now")
-        lines.append(f"floor: Dask {k} workers >= {CEILING_SHARE:g} x the ceiling = {CEILING_SHARE * v['ceiling']:.2f} x: "
-                     f"{v['dask']:.2f} x ({v['share']:.2f} of the ceiling; {'met' if v['ceiling_met'] else 'NOT met'})")
+        lines.append(f"floor: Dask {k} workers >= {CEILING_SHARE:g} x the ceiling = "
+                     f"{CEILING_SHARE * v['ceiling']:.2f} x: {v['dask']:.2f} x ({v['share']:.2f} of the ceiling; {'met' if v['ceiling_met'] else 'NOT met'})")
         cores = result["real_cores"]
         if v["absolute_applies"]:
             lines.append(f"floor on {cores} real cores: Dask 2 workers >= {ABSOLUTE_FLOOR:g} x one: {v['dask']:.2f} x "
