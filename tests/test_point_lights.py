@@ -157,11 +157,25 @@ def _lights_of(path):
 
 
 # ------------------------------------------------------------------------------------------------ sample -n
+def _options(draw, method):
+    """The options a method takes on the command line: sequences, progressive's colour, iid's seed."""
+    from envlights.sampling import SEQUENCES
+
+    if method == "progressive":
+        return {"sequence": draw(st.sampled_from(SEQUENCES)), "colour": draw(st.sampled_from(["simple",
+                                                                                             "integration"]))}
+    if method == "accurate":
+        return {"sequence": draw(st.sampled_from(SEQUENCES))}
+    if method == "iid":
+        return {"seed": draw(st.integers(0, 2 ** 32))}
+    return {}
+
+
 @settings(max_examples=24, **SETTINGS)
-@given(point_maps(), st.sampled_from(sorted(METHODS)), st.integers(1, 300))
-def test_every_method_puts_a_point_light_where_it_is(case, method, n):
+@given(point_maps(), st.sampled_from(sorted(METHODS)), st.integers(1, 300), st.data())
+def test_every_method_puts_a_point_light_where_it_is(case, method, n, data):
     envmap, pixel = case
-    ls = _quiet(generate_lights, envmap, n, method=method)
+    ls = _quiet(generate_lights, envmap, n, method=method, **_options(data.draw, method))
     assert len(ls) == n
     rel, lum = method_energy(method, envmap)
     check_energy(ls.rgb, envmap, rel, lum)
