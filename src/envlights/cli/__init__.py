@@ -8,6 +8,8 @@ lines install the signal handlers (:mod:`envlights.io._signals`), before numpy a
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import os
 import sys
 
@@ -15,14 +17,23 @@ from ..errors import EnvlightsError, EnvlightsWarning
 from ..io._signals import closing, install_handlers, is_program, remove_temporaries, restore_handlers
 from . import batch, bench, calibrate, cuts, export, render, sample, video, view
 from ._common import EPILOG
+from ._progress import Steps, add_output_options, quiet, verbosity
 
 
-def _warning_to_stderr(message, category, filename, lineno, file=None, line=None):
-    """envlights' warnings as one line each; other libraries' warnings only with ENVLIGHTS_DEBUG=1."""
+def _print_stderr(text: str) -> None:
+    print(text, file=sys.stderr)
+
+
+def _warning_to_stderr(message, category, filename, lineno, file=None, line=None, verbose=False,
+                       write=_print_stderr):
+    """envlights' warnings as one line each; other libraries' warnings only with -v or ENVLIGHTS_DEBUG=1.
+
+    ``write`` prints the line (a command's :meth:`~envlights.cli._progress.Steps.write`, so a warning does not
+    break its progress bar)."""
     if issubclass(category, EnvlightsWarning):
-        print(f"envlights: warning: {' '.join(str(message).split())}", file=sys.stderr)
-    elif os.environ.get("ENVLIGHTS_DEBUG"):
-        print(f"envlights: warning: {category.__name__}: {message} ({filename}:{lineno})", file=sys.stderr)
+        write(f"envlights: warning: {' '.join(str(message).split())}")
+    elif verbose or os.environ.get("ENVLIGHTS_DEBUG"):
+        write(f"envlights: warning: {category.__name__}: {message} ({filename}:{lineno})")
 
 
 def _interrupted(exc: KeyboardInterrupt) -> int:
@@ -38,21 +49,42 @@ COMMANDS = (sample, cuts, video, calibrate, export, batch, bench, render, view)
 
 
 class ArgumentParser(argparse.ArgumentParser):
-    """argparse's parser whose errors are one line, ``envlights: error: <message>``, exit status 2 (no usage)."""
+    """argparse's parser whose errors are one line, ``envlights: error: <message>``, exit status 2 (no usage).
+
+    Every parser of the command line is one (argparse makes sub-command parsers of their parent's class), so each
+    gets ``-q``, ``-v`` and ``--progress`` here (:mod:`envlights.cli._progress`).
+    """
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        if self.add_help:
+            add_output_options(self)
 
     def error(self, message):
         raise EnvlightsError(" ".join(str(message).split()))
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``envlights`` and all its sub-commands."""
-    from .. import __version__
+class _Version(argparse.Action):
+    """``--version``: the installed version, looked up only when asked (importlib.metadata costs 0.1 s)."""
 
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show the version and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .. import __version__
+
+        print(f"envlights {__version__}")
+        parser.exit()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``envlights`` and all its sub-commands (imports none of the library's numerics)."""
     p = ArgumentParser(
         prog="envlights",
         description="Turn captured HDR lighting (environment maps) into directional light sources.",
         epilog=EPILOG)
-    p.add_argument("--version", action="version", version=f"envlights {__version__}")
+    p.add_argument("--version", action=_Version)
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for command in COMMANDS:
         command.add_parser(sub)
@@ -62,16 +94,29 @@ def build_parser() -> argparse.ArgumentParser:
 def _run(argv) -> int:
     import warnings
 
-    import numpy as np
-
-    with warnings.catch_warnings(), np.errstate(all="ignore"):
+    with warnings.catch_warnings():
         warnings.showwarning = _warning_to_stderr
         parser = build_parser()
-        args = parser.parse_args(argv)
+        args = parser.parse_args(argv)          # --help and bad options end here, before numpy is imported
         if args.command is None:
             parser.print_help()
             return 0
-        return args.func(args)
+        import numpy as np
+
+        args.steps = Steps(args, " ".join(["envlights", args.command] + ([args.bench] if getattr(
+            args, "bench", None) else [])))
+        warnings.showwarning = functools.partial(_warning_to_stderr, verbose=verbosity(args) > 0,
+                                                 write=args.steps.write)
+        ok = False
+        try:
+            with np.errstate(all="ignore"), contextlib.ExitStack() as stack:
+                if quiet(args) and not getattr(args, "results_on_stdout", False):
+                    stack.enter_context(contextlib.redirect_stdout(stack.enter_context(open(os.devnull, "w"))))
+                status = args.func(args)
+            ok = True
+            return status
+        finally:
+            args.steps.close(ok=ok)
 
 
 def main(argv=None) -> int:

@@ -5,11 +5,10 @@ import argparse
 import math
 
 from ..errors import EnvlightsError
-from ..io import check_outputs
-from ..maps import EnvMap
 
 EPILOG = """conventions: world frame +y up; lights point from the scene towards the light; rgb is the irradiance
-on a surface facing the light (map units x sr). See CONVENTIONS.md (shared) and the README."""
+on a surface facing the light (map units x sr). File formats and their JSON Schemas: docs/formats.md
+(envlights.schemas)."""
 
 
 def _ints(text: str) -> list[int]:
@@ -96,6 +95,8 @@ def add_map_arguments(p: argparse.ArgumentParser) -> None:
 
 def load_map(args, path):
     """Read the map ``path`` with the projection options of :func:`add_map_arguments`."""
+    from ..maps import EnvMap
+
     params = {}
     calibration = None
     if getattr(args, "calibration", None) is not None:        # the file fills in what the options leave open
@@ -131,6 +132,8 @@ def check_writable(path, inputs=()) -> None:
     writes them all or none.
     """
     if path is not None:
+        from ..io import check_outputs
+
         check_outputs([path], inputs)
 
 

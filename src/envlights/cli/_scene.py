@@ -2,17 +2,12 @@
 from __future__ import annotations
 
 import argparse
-from fractions import Fraction
+import math
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import EnvlightsError
-from ..io import atomic_path, write_exr
-from ..lights import METHODS, LightSet, generate_lights
-from ..maps import EnvMap
-from ..render import Camera
 from ._common import _floats3, _positive_int, _size
+from ._names import METHODS
 
 
 def _vec3(text: str) -> tuple:
@@ -20,7 +15,7 @@ def _vec3(text: str) -> tuple:
         v = tuple(float(t) for t in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected x,y,z, got '{text}'") from None
-    if len(v) != 3 or not all(np.isfinite(v)):
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
         raise argparse.ArgumentTypeError(f"expected x,y,z, got '{text}'")
     return v
 
@@ -80,6 +75,8 @@ def load_env(args):
         if args.lights is None:
             raise EnvlightsError("--env MAP is needed (the lights are made from it), or --lights FILE")
         return None                 # a black background
+    from ..maps import EnvMap
+
     if not Path(args.env).exists():
         raise EnvlightsError(f"{args.env}: no such file")
     return EnvMap.from_file(args.env, projection=args.projection, rotate=args.rotate)
@@ -96,6 +93,8 @@ def _per_mesh(values, n, what, parse=lambda v: v):
 
 
 def _albedo(text):
+    import numpy as np
+
     try:
         v = np.array([float(t) for t in str(text).split(",")])
     except ValueError:
@@ -128,8 +127,13 @@ def load_objects(args, ground: bool = True):
     return objects
 
 
-def scene_camera(args, objects) -> Camera:
-    """The camera of the options; without --camera-origin, the default view direction framing the objects."""
+def scene_camera(args, objects):
+    """The camera of the options (a :class:`~envlights.render.Camera`); without --camera-origin, the default view
+    direction framing the objects."""
+    import numpy as np
+
+    from ..render import Camera
+
     width, height = args.size or (640, 480)
     fov = 50.0 if args.fov is None else args.fov
     if args.camera_origin is not None or all(not o.bounded or o.name.startswith("sphere") for o in objects):
@@ -192,6 +196,10 @@ def scene_cuts(args, env):
 
 def lights_frames(args, env=None) -> list:
     """``[(LightSet, strong count or None)]``: the file's sets, or lights made from --env."""
+    import numpy as np
+
+    from ..lights import LightSet, generate_lights
+
     if args.weak is not None and args.strong is None:
         raise EnvlightsError("--weak M needs --strong K")
     for name in ("strong", "weak"):
@@ -241,6 +249,9 @@ def _png_pixels(rgb, exposure):
 def write_png_pixels(path: str, pixels) -> None:
     """8-bit RGB pixels ``(h, w, 3)`` as PNG, through the atomic output path."""
     import cv2
+    import numpy as np
+
+    from ..io import atomic_path
 
     with atomic_path(path) as tmp:
         if not cv2.imwrite(str(tmp), np.ascontiguousarray(pixels[..., ::-1])):
@@ -250,6 +261,8 @@ def write_png_pixels(path: str, pixels) -> None:
 def write_image(path: str, rgb, exposure=None) -> None:
     """Linear EXR or tone-mapped PNG, through the atomic output path."""
     if Path(path).suffix.lower() == ".exr":
+        from ..io import write_exr
+
         write_exr(path, rgb)
         return
     write_png_pixels(path, _png_pixels(rgb, exposure))
@@ -261,7 +274,12 @@ def write_movie(path: str, frames, fps: int, exposure=None) -> None:
         import av
     except ImportError:
         raise EnvlightsError("writing MP4 needs PyAV: pip install av") from None
+    from fractions import Fraction
+
+    import numpy as np
+
     from ..colour import luminance
+    from ..io import atomic_path
 
     if exposure is None:
         y = luminance(frames[0])

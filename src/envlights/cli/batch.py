@@ -6,13 +6,10 @@ checksums and options are unchanged (OUTDIR/envlights-batch.json); a failing inp
 """
 from __future__ import annotations
 
-import os
-
-from ..batch import DEFAULT_CHUNK, run_batch
 from ..errors import EnvlightsError
-from ..lights import METHODS
-from ..temporal import FILTERS
 from ._common import EPILOG, _positive_int
+from ._names import DEFAULT_CHUNK, FILTERS, METHODS
+from ._progress import progress_enabled
 from .export import formats_of
 
 
@@ -55,19 +52,19 @@ def add_parser(sub) -> None:
     where.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://host:8786")
     where.add_argument("--workers", type=_workers, metavar="K",
                        help="local cluster of K worker processes (default: one per core); 0: in this process")
-    b.add_argument("--progress", choices=("auto", "on", "off"), default="auto",
-                   help="progress bar on stderr (default auto: when stderr is a terminal)")
     b.add_argument("--timeout", type=float, help="stop the run after this many seconds (default: no limit)")
-    b.set_defaults(func=cmd_batch)
+    b.set_defaults(func=cmd_batch, results_on_stdout=True)      # the summary names the failed inputs: -q keeps it
 
 
 def cmd_batch(args) -> int:
+    from ..batch import run_batch
+
     exports = formats_of(args.export)
     if args.scale is not None and not (args.scale > 0 and args.scale != float("inf")):
         raise EnvlightsError(f"--scale: expected a positive number, got {args.scale}")
     if args.timeout is not None and not args.timeout > 0:
         raise EnvlightsError(f"--timeout: expected a positive number of seconds, got {args.timeout}")
-    progress = args.progress == "on" or (args.progress == "auto" and os.isatty(2))
+    progress = progress_enabled(args)
     projection = {} if args.projection == "latlong" else {"projection": args.projection}
     summary = run_batch(args.inputs, args.output, args.n, args.method or "accurate",
                         video_method=args.method or "progressive", exports=exports, scheduler=args.scheduler,

@@ -3,22 +3,24 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 from pathlib import Path
 
-from ..bench import (MOTION_METHODS, QUALITY_METHODS, default_maps, format_motion, format_quality, format_ratios,
-                     format_speed, format_targets, machine, motion, plot_quality, quality, speed)
-from ..bench import (accurate_steps, format_accurate_steps, format_accurate_vs_variance_min, format_lights,
-                     lights_quality, lights_speed)
-from ..bench import format_gl_accuracy, format_gl_speed, gl_accuracy, gl_baseline, gl_floors, gl_speed, load_average
-from ..bench import SPEED_COUNTS, SPEED_SIZES, gl_cuts_speed
 from ..errors import EnvlightsError
-from ..io import OutputPlan, write_json
-from ..lights import METHODS, generate_lights
-from ..render import PLOT_SUFFIXES, SHEET_SUFFIXES, bench_render
 from ._checks import bounded_int, check_light_count, check_map_options, method_list
 from ._common import (_ints, _positive_float, _positive_int, _size, add_map_arguments, check_writable, load_map,
                       require_matplotlib)
+from ._names import METHODS, MOTION_METHODS, QUALITY_METHODS, VIDEO_SEQUENCES
+from ._progress import progress_enabled, quiet
+
+#: Every benchmark and its one-line help (``envlights --help`` and ``envlights bench --help`` list them all).
+BENCHES = {
+    "speed": "time the sampling on one core and print a table",
+    "quality": "accuracy against the exact ground truth, per map and geometric mean",
+    "motion": "how far light k moves when the map changes a little (exposure, noise, turn)",
+    "render": "reference renders with Mitsuba 3 (needs envlights[reference]); --renderer gl: the real-time renderer",
+    "video": "light streams on synthetic video: flicker, error, delay, motion, speed, memory",
+    "batch": "batch throughput on 1 and 2 local Dask workers, scheduler overhead",
+}
 
 #: The most timed runs --repeat takes (bench speed keeps a 256 x 128 frame, 0.4 MB, for each).
 MAX_REPEAT = 10_000
@@ -28,11 +30,14 @@ MAX_SPP = 2 ** 20
 
 def add_parser(sub) -> None:
     """Register ``bench`` and its benchmarks on the sub-command parsers ``sub``."""
-    b = sub.add_parser("bench", help="benchmarks: speed (default), quality, motion, render",
-                       description="Benchmarks. 'envlights bench' alone runs 'bench speed'.")
-    b.set_defaults(func=cmd_bench_speed, map=None, repeat=50, json=None, big=True, big_dir=None)
+    b = sub.add_parser("bench", help=f"benchmarks: {', '.join(BENCHES)} (default speed)",
+                       description="The benchmarks that measure the figures the README states: "
+                                   f"{', '.join(BENCHES)}. 'envlights bench' alone runs 'bench speed'; "
+                                   "'envlights bench BENCH --help' says what each measures and how.")
+    b.set_defaults(func=cmd_bench_speed, map=None, repeat=50, json=None, big=True, big_dir=None,
+                   results_on_stdout=True)
     bsub = b.add_subparsers(dest="bench", metavar="BENCH")
-    sp = bsub.add_parser("speed", help="time the sampling on one core and print a table")
+    sp = bsub.add_parser("speed", help=BENCHES["speed"])
     sp.add_argument("--map", help="map to time with (default: the first map the repository ships)")
     sp.add_argument("--repeat", type=bounded_int(1, MAX_REPEAT, "a whole number of runs"), default=50,
                     help="timed runs per figure (default 50)")
@@ -44,7 +49,7 @@ def add_parser(sub) -> None:
                                                      "(default: $TMPDIR/envlights-bench)")
     sp.set_defaults(func=cmd_bench_speed)
 
-    q = bsub.add_parser("quality", help="accuracy against the exact ground truth, per map and geometric mean",
+    q = bsub.add_parser("quality", help=BENCHES["quality"],
                         description="Relative RMS error of irradiance E and glossy G_s over 1000 normals, power "
                                     "spread, energy error and time, for each method, map and n; then the error "
                                     "ratios of E: accurate / median-cut and progressive / iid (the core targets), "
@@ -58,7 +63,7 @@ def add_parser(sub) -> None:
                    help="also measure accurate with its power fit and its starts on and off")
     q.set_defaults(func=cmd_bench_quality)
 
-    mo = bsub.add_parser("motion", help="how far light k moves when the map changes a little (exposure, noise, turn)",
+    mo = bsub.add_parser("motion", help=BENCHES["motion"],
                          description="Two frames: a map and the map changed a little (unchanged, an exposure "
                                      "change, relative Gaussian noise, a turn by whole pixels about +y); n lights "
                                      "from each with every method; the largest and the 99th-percentile angle "
@@ -77,7 +82,7 @@ def add_parser(sub) -> None:
                     help="correspondence of region lights (median-cut, variance-min): matched (default) or index")
     mo.set_defaults(func=cmd_bench_motion)
 
-    r = bsub.add_parser("render", help="reference renders with Mitsuba 3 (needs envlights[reference])",
+    r = bsub.add_parser("render", help=BENCHES["render"],
                         description="Render a built-in scene (spheres on a plane) under the map and under light "
                                     "sets with Mitsuba 3; print the relative RMS image error over geometry pixels "
                                     "and write the images side by side.")
@@ -107,23 +112,21 @@ def add_parser(sub) -> None:
     add_map_arguments(r)
     r.set_defaults(func=cmd_bench_render)
 
-    v = bsub.add_parser("video", help="light streams on synthetic video: flicker, error, delay, motion, speed, memory",
+    v = bsub.add_parser("video", help=BENCHES["video"],
                         description="Flicker (shadow probes), mean error, delay and light motion of every filter "
                                     "and of per-frame baselines on synthetic sequences made from city.exr; the "
                                     "floors of the default stream (PASS/FAIL); speed on one core; memory over a "
                                     "long stream.")
     v.add_argument("-n", type=_positive_int, default=64, help="lights per frame for the quality table (default 64)")
     v.add_argument("--frames", type=_positive_int, default=240, help="frames a sequence (default 240)")
-    v.add_argument("--sequences", help="comma-separated subset of: static, turn, turn-fisheye, moving-light, lamp, "
-                                       "cross-fade (default all)")
+    v.add_argument("--sequences", help=f"comma-separated subset of: {', '.join(VIDEO_SEQUENCES)} (default all)")
     v.add_argument("--memory-frames", type=int, default=10_000,
                    help="frames of the memory test (default 10000; 0 skips it)")
     v.add_argument("--json", help="also write the results as JSON")
-    v.add_argument("--quiet", action="store_true", help="no progress bar")
     v.set_defaults(func=cmd_bench_video)
 
 
-    bb = bsub.add_parser("batch", help="batch throughput on 1 and 2 local Dask workers, scheduler overhead",
+    bb = bsub.add_parser("batch", help=BENCHES["batch"],
                          description="Time the batch's map task over COUNT maps (made from the shipped maps) on a "
                                      "local Dask cluster of 1, then 2 worker processes (127.0.0.1), after a warm-up; "
                                      "and the scheduler's overhead per no-op task. Run it on a quiet machine.")
@@ -137,7 +140,7 @@ def add_parser(sub) -> None:
 
 
 def _add_run_arguments(p, ns, methods) -> None:
-    """The arguments ``bench quality`` and ``bench motion`` share: maps, -n, --methods, --json, --quiet."""
+    """The arguments ``bench quality`` and ``bench motion`` share: maps, -n, --methods, --json."""
     p.add_argument("maps", nargs="*", help="lat-long maps (default: the maps the repository ships)")
     p.add_argument("-n", type=_ints, default=list(ns), help="numbers of lights, comma-separated (default "
                                                             + ",".join(map(str, ns)) + ")")
@@ -145,7 +148,6 @@ def _add_run_arguments(p, ns, methods) -> None:
                    help="comma-separated methods, each optionally with options NAME:KEY=VALUE[:KEY=VALUE...], "
                         "e.g. median-cut:centroid=image (default: " + ",".join(methods) + ")")
     p.add_argument("--json", help="write all results as JSON")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _distinct_maps(maps) -> None:
@@ -166,10 +168,13 @@ def _distinct_maps(maps) -> None:
 
 
 def cmd_bench_speed(args) -> int:
+    from ..bench import default_maps, format_speed, lights_speed, machine, speed
+    from ..io import OutputPlan, write_json
+
     # checked now, entered only for the write: the big-map rows write their own test maps meanwhile
     plan = OutputPlan({"--json": args.json}, inputs={"--map": args.map or default_maps()[0]})
     rows = speed(args.map, repeat=args.repeat, big=args.big, big_dir=args.big_dir,
-                 progress=lambda line: print(f"envlights bench speed: {line}", file=sys.stderr, flush=True))
+                 progress=None if quiet(args) else lambda line: args.steps.write(f"envlights bench speed: {line}"))
     rows += lights_speed(args.map, repeat=args.repeat)
     print(f"envlights bench speed -- {machine()}, one core (BLAS limited to 1 thread)")
     print(format_speed(rows))
@@ -180,6 +185,12 @@ def cmd_bench_speed(args) -> int:
 
 
 def cmd_bench_quality(args) -> int:
+    from ..bench import (accurate_steps, default_maps, format_accurate_steps, format_accurate_vs_variance_min,
+                         format_lights, format_quality, format_ratios, format_targets, lights_quality, plot_quality,
+                         quality)
+    from ..io import OutputPlan, write_json
+    from ..render import PLOT_SUFFIXES
+
     if args.plot:
         require_matplotlib("--plot")
     methods = args.methods or list(QUALITY_METHODS)
@@ -188,7 +199,7 @@ def cmd_bench_quality(args) -> int:
     with OutputPlan({"--json": args.json, "--plot": args.plot}, inputs={m: m for m in maps},
                     suffixes={"--plot": PLOT_SUFFIXES}):
         _distinct_maps(maps)
-        results = quality(maps, args.n, methods, progress=not args.quiet)
+        results = quality(maps, args.n, methods, progress=progress_enabled(args))
         print(f"envlights bench quality -- relative RMS error over 1000 normals -- {results['machine']}")
         print(format_quality(results))
         targets = format_targets(results)
@@ -203,10 +214,10 @@ def cmd_bench_quality(args) -> int:
             print(ratios)
         print(format_accurate_vs_variance_min(results))
         if not args.no_lights:
-            results["lights"] = lights_quality(maps, progress=not args.quiet)
+            results["lights"] = lights_quality(maps, progress=progress_enabled(args))
             print(format_lights(results["lights"]))
         if args.accurate_steps:
-            results["accurate_steps"] = accurate_steps(maps, args.n, progress=not args.quiet)
+            results["accurate_steps"] = accurate_steps(maps, args.n, progress=progress_enabled(args))
             print(format_accurate_steps(results["accurate_steps"]))
         if args.json:
             write_json(args.json, results)
@@ -216,13 +227,16 @@ def cmd_bench_quality(args) -> int:
 
 
 def cmd_bench_motion(args) -> int:
+    from ..bench import default_maps, format_motion, motion
+    from ..io import OutputPlan, write_json
+
     methods = args.methods or list(MOTION_METHODS)
     maps = args.maps or [str(m) for m in default_maps()]
     check_light_count(max(args.n), use="quality")
     with OutputPlan({"--json": args.json}, inputs={m: m for m in maps}):
         _distinct_maps(maps)
         results = motion(maps, args.n, methods, width=args.width, exposure=args.exposure, noise=args.noise,
-                         turn=args.turn, seed=args.seed, order=args.order, progress=not args.quiet)
+                         turn=args.turn, seed=args.seed, order=args.order, progress=progress_enabled(args))
         print(f"envlights bench motion -- angle light k moves between a map and the map changed a little, "
               f"{results['width']}x{results['width'] // 2} lat-long (turn {args.turn} px = "
               f"{results['turn_degrees']:.3g} degrees; noise seed {args.seed}) -- {results['machine']}")
@@ -233,14 +247,23 @@ def cmd_bench_motion(args) -> int:
 
 
 def cmd_bench_render(args) -> int:
+    from ..bench import default_maps
+    from ..io import OutputPlan
+    from ..lights import generate_lights
+    from ..render import SHEET_SUFFIXES, bench_render
+
     if args.renderer == "gl":
         return cmd_bench_render_gl(args)
     check_map_options(args)
     check_light_count(args.n, use="render")
     path = args.map or str(default_maps()[0])
     with OutputPlan({"-o": args.output}, inputs={"the map": path}, suffixes={"-o": SHEET_SUFFIXES}):
+        args.steps.plan("read the map", "make the lights", "render with Mitsuba")
+        args.steps.step("read the map")
         envmap = load_map(args, path)
+        args.steps.step("make the lights")
         sets = {m: generate_lights(envmap, args.n, method=m) for m in args.methods}
+        args.steps.step("render with Mitsuba")
         errors = bench_render(envmap, sets, out_png=args.output, **({} if args.spp is None else {"spp": args.spp}))
     print(f"envlights bench render -- {envmap.name}, n = {args.n}, relative RMS image error over geometry pixels")
     print("| method | error |\n|---|---|")
@@ -280,6 +303,9 @@ def _gl_cut_counts(text: str):
 
 def cmd_bench_render_gl(args) -> int:
     """``bench render --renderer gl``: speed rows and the accuracy table of the real-time renderer."""
+    from ..bench import (SPEED_COUNTS, SPEED_SIZES, default_maps, format_gl_accuracy, format_gl_speed, gl_accuracy,
+                         gl_baseline, gl_cuts_speed, gl_floors, gl_speed, load_average, machine)
+    from ..io import write_json
     from ..render.gl import gl_info
 
     check_writable(args.json)
@@ -293,7 +319,10 @@ def cmd_bench_render_gl(args) -> int:
     print(f"envlights bench render --renderer gl -- {envmap.name} -- GL_RENDERER {info['GL_RENDERER']} "
           f"({info['GL_VERSION']}) -- {machine()} -- load average {load_average()}")
     out = {"map": envmap.name, "gl": info, "machine": machine()}
+    args.steps.plan("speed" in parts and "speed rows", "speed" in parts and "brute-force baseline",
+                    "accuracy" in parts and "accuracy against Mitsuba")
     if "speed" in parts:
+        args.steps.step("speed rows")
         sizes = args.gl_sizes or SPEED_SIZES
         rows = gl_speed(envmap, frames=args.frames, sizes=sizes, counts=args.gl_counts or SPEED_COUNTS,
                         upper=args.gl_upper)
@@ -319,6 +348,7 @@ def cmd_bench_render_gl(args) -> int:
             if args.json:
                 write_json(args.json, out)
             return 0                 # a custom configuration: no brute-force comparison
+        args.steps.step("brute-force baseline")
         base = gl_baseline(envmap)
         out["baseline"] = base
         one, ours = base["one pass per light"], base["envlights"]
@@ -330,6 +360,7 @@ def cmd_bench_render_gl(args) -> int:
         print(f"load average after: {load_average()}")
     if "accuracy" in parts:
         methods = tuple(args.methods) if args.methods else ("progressive",)
+        args.steps.step("accuracy against Mitsuba")
         acc = gl_accuracy(envmap, methods=methods, **({} if args.spp is None else {"spp": args.spp}))
         out["accuracy"] = {k: v for k, v in acc.items() if k != "images"}
         print(f"\naccuracy: relative RMS error over {acc['mask_pixels']} geometry pixels against Mitsuba's render "
@@ -351,6 +382,7 @@ def cmd_bench_render_gl(args) -> int:
 
 def cmd_bench_video(args) -> int:
     from ..bench._video import SEQUENCES, format_floors, format_speed, format_table, video_bench
+    from ..io import OutputPlan, write_json
 
     seqs = None
     if args.sequences:
@@ -361,7 +393,7 @@ def cmd_bench_video(args) -> int:
     if args.memory_frames < 0:
         raise EnvlightsError(f"--memory-frames {args.memory_frames}: must be >= 0")
     with OutputPlan({"--json": args.json}):
-        res = video_bench(args.n, args.frames, seqs, args.memory_frames, progress=not args.quiet)
+        res = video_bench(args.n, args.frames, seqs, args.memory_frames, progress=progress_enabled(args))
         print(f"envlights bench video -- n = {args.n}, {args.frames} frames a sequence (22 fps), default stream "
               f"'{res['default_method']}' with filter '{res['default_filter']}' -- {res['machine']}")
         print(format_table(res["table"]))
@@ -376,9 +408,11 @@ def cmd_bench_video(args) -> int:
 
 def cmd_bench_batch(args) -> int:
     from ..bench import batch_throughput, format_batch
+    from ..io import OutputPlan, write_json
 
     plan = OutputPlan({"--json": args.json})      # checked now; entered for the write (the bench writes its maps)
-    result = batch_throughput(args.maps, args.n, tuple(args.workers), args.method, args.width, progress=True)
+    result = batch_throughput(args.maps, args.n, tuple(args.workers), args.method, args.width,
+                              progress=not quiet(args))
     print(f"envlights bench batch -- {args.maps} maps of {args.width} x {args.width // 2}, n = {args.n} "
           f"({args.method}), LocalCluster on 127.0.0.1, one thread a worker -- {result['machine']}")
     print(format_batch(result))

@@ -10,11 +10,7 @@ from __future__ import annotations
 import argparse
 import warnings
 
-import numpy as np
-
 from ..errors import EnvlightsError
-from ..video import Calibration, calibrate_response, find_image_circle, open_source, save_calibration
-from ..video import scale_from_luminance
 from ._common import EPILOG, _floats3, check_writable, source_files
 
 
@@ -59,7 +55,9 @@ def add_parser(sub) -> None:
     s.set_defaults(func=cmd_calibrate)
 
 
-def _first_frame(spec) -> np.ndarray:
+def _first_frame(spec):
+    from ..video import open_source
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")                  # the circle, not the map: its clamped pixels do not matter
         with open_source(spec, projection="fisheye") as source:
@@ -68,8 +66,9 @@ def _first_frame(spec) -> np.ndarray:
     raise EnvlightsError(f"{spec}: no frames")
 
 
-def _read_8bit(path) -> np.ndarray:
+def _read_8bit(path):
     import cv2
+    import numpy as np
 
     img = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if img is None:
@@ -78,6 +77,8 @@ def _read_8bit(path) -> np.ndarray:
 
 
 def cmd_calibrate(args) -> int:
+    from ..video import Calibration, calibrate_response, find_image_circle, save_calibration, scale_from_luminance
+
     check_writable(args.output, source_files(args.frame))
     if not 0 < args.fov <= 360:
         raise EnvlightsError(f"--fov must be in (0, 360] degrees, got {args.fov}")

@@ -4,13 +4,9 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import EnvlightsError
-from ..lights import angular_cuts
-from ..lights._cuts import CUTS, LUT_SIZE, MARGIN_DEG, PER_CUT, POOL, RINGS, check_cut_options
-from ..sampling import SEQUENCES
 from ._common import EPILOG, add_map_arguments, check_writable, load_map
+from ._names import CUTS, LUT_SIZE, MARGIN_DEG, PER_CUT, POOL, RINGS, SEQUENCES
 
 
 def add_parser(sub) -> None:
@@ -38,18 +34,28 @@ def add_parser(sub) -> None:
 
 
 def cmd_cuts(args) -> int:
+    import numpy as np
+
+    from ..lights import angular_cuts
+    from ..lights._cuts import check_cut_options
+
     for path in (args.output, args.json):
         if path is not None and Path(path).suffix.lower() not in (".npz", ".json"):
             raise EnvlightsError(f"{path}: write .npz (GPU layout) or .json (a light set per cut)")
         check_writable(path, [args.map, getattr(args, "calibration", None)])
     check_cut_options(args.pool, args.cuts, args.per_cut, args.lut_size, args.rings, args.margin)
+    args.steps.plan("read the map", "make the cuts", "write", args.json and "write the JSON")
+    args.steps.step("read the map")
     envmap = load_map(args, args.map)
+    args.steps.step("make the cuts")
     t = time.perf_counter()
     cuts = angular_cuts(envmap, pool=args.pool, cuts=args.cuts, per_cut=args.per_cut, margin_deg=args.margin,
                         lut_size=args.lut_size, rings=args.rings, sequence=args.sequence)
     seconds = time.perf_counter() - t
+    args.steps.step("write")
     cuts.save(args.output)
     if args.json:
+        args.steps.step("write the JSON")
         cuts.save(args.json)
     print(f"{args.output}: {len(cuts)} cuts of up to {args.per_cut} lights ({int(cuts.counts.sum())} in all) from "
           f"a pool of {args.pool} of {envmap.name} in {seconds * 1e3:.1f} ms; caps of "

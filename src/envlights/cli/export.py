@@ -9,9 +9,8 @@ import argparse
 from pathlib import Path
 
 from ..errors import EnvlightsError
-from ..export import (ABSOLUTE_UNIT, ANIMATED, FORMATS, SUFFIXES, UNIT_KEY, default_suffix, export_lights,
-                      load_frames)
 from ._common import EPILOG
+from ._names import ANIMATED, EXPORT_FORMATS as FORMATS, EXPORT_SUFFIXES as SUFFIXES
 
 
 def _scale(text: str) -> float:
@@ -68,6 +67,8 @@ def add_parser(sub) -> None:
 
 
 def cmd_export(args) -> int:
+    from ..export import export_lights, load_frames
+
     if args.to is not None and args.to.lower() not in FORMATS:
         raise EnvlightsError(f"--to: unknown export format '{args.to}' (expected one of {', '.join(FORMATS)})")
     to = None if args.to is None else args.to.lower()
@@ -105,6 +106,8 @@ def add_export_argument(p) -> None:
 def radiance_unit(args) -> dict:
     """``{"radiance_unit": "cd/m2"}`` where the map was calibrated (a calibration file's scale, or ``--scale`` of a
     video), else ``{}``: the key :mod:`envlights.export` reads to export in lux."""
+    from ..export import ABSOLUTE_UNIT, UNIT_KEY
+
     if getattr(args, "scale", None) is not None:
         return {UNIT_KEY: ABSOLUTE_UNIT}
     if getattr(args, "calibration", None) is not None:
@@ -117,7 +120,7 @@ def radiance_unit(args) -> dict:
 
 def export_targets(output, formats) -> list[Path]:
     """The files ``--export`` writes beside ``output``: its name with each format's suffix (checked writable)."""
-    from ..export import check_output
+    from ..export import check_output, default_suffix
 
     out = Path(output)
     targets = [out.with_suffix(default_suffix(fmt)) for fmt in formats]
@@ -140,6 +143,8 @@ def run_exports(args, output) -> list[str]:
     formats = formats_of(getattr(args, "export", None))
     if not formats:
         return []
+    from ..export import export_lights, load_frames
+
     frames, strong = load_frames(output)
     lines = []
     for fmt, target in zip(formats, export_targets(output, formats)):

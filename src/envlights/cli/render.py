@@ -3,11 +3,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import EnvlightsError
-from ..io import read_hdr
 from ._common import _positive_int, check_writable
+from ._progress import frames_bar
 from ._scene import (add_scene_arguments, scene_inputs, build_renderer, lights_frames, load_env, load_objects, scene_camera,
                      write_image, write_movie)
 
@@ -49,12 +47,19 @@ def cmd_render(args) -> int:
     suffix = _check_output(args.output, (".exr", ".png", ".mp4"), scene_inputs(args))
     if suffix == ".mp4" and args.lights is None:
         raise EnvlightsError(f"{args.output}: an MP4 needs --lights FILE.jsonl (one light set a frame)")
+    args.steps.plan("read the map", "make the lights", "load the meshes", "set up the renderer", "render", "write")
+    args.steps.step("read the map")
     env = load_env(args)
+    args.steps.step("make the lights")
     frames = lights_frames(args, env)
+    args.steps.step("load the meshes")
     objects = load_objects(args)
     camera = scene_camera(args, objects)
+    args.steps.step("set up the renderer")
     renderer = build_renderer(args, objects, camera, env)
+    args.steps.step("render")
     images = []
+    bar = frames_bar(args, len(frames), desc="envlights render: frames") if suffix == ".mp4" else None
     for k, (lights, strong) in enumerate(frames):
         renderer.set_lights(lights, strong=strong)
         images.append(renderer.render())
@@ -65,6 +70,11 @@ def cmd_render(args) -> int:
                   f"shading {t.shading:.1f} ms{cuts}, readback {t.readback:.1f} ms")
         if suffix != ".mp4":
             break
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    args.steps.step("write")
     if suffix == ".mp4":
         write_movie(args.output, images, args.fps, args.exposure)
     else:
@@ -76,7 +86,9 @@ def cmd_render(args) -> int:
     return 0
 
 
-def _albedo(text: str, what: str) -> np.ndarray:
+def _albedo(text: str, what: str):
+    import numpy as np
+
     try:
         v = np.array([float(t) for t in text.split(",")])
     except ValueError:
@@ -87,15 +99,19 @@ def _albedo(text: str, what: str) -> np.ndarray:
 
 
 def cmd_composite(args) -> int:
+    from ..io import read_hdr
     from ..render.gl import composite, ground_plane
 
     _check_output(args.output, (".exr", ".png"), scene_inputs(args))
     if not Path(args.background).exists():
         raise EnvlightsError(f"{args.background}: no such file")
+    args.steps.plan("read the plate and the map", "make the lights", "load the meshes", "render", "write")
+    args.steps.step("read the plate and the map")
     plate = read_hdr(args.background)
     if args.size is None:
         args.size = (plate.shape[1], plate.shape[0])
     env = load_env(args)
+    args.steps.step("load the meshes")
     objects = load_objects(args, ground=False)
     camera = scene_camera(args, objects)
     if (camera.width, camera.height) != (plate.shape[1], plate.shape[0]):
@@ -105,6 +121,7 @@ def cmd_composite(args) -> int:
     if height is None:
         height = min((float(o.vertices[:, 1].min()) for o in objects), default=0.0)
     floor = ground_plane(height=height, albedo=_albedo(args.floor_albedo, "--floor-albedo"), name="floor")
+    args.steps.step("make the lights")
     lights, strong = lights_frames(args, env)[0]
 
     def factory(scene):
@@ -112,7 +129,9 @@ def cmd_composite(args) -> int:
         r.set_lights(lights, strong=strong)
         return r
 
+    args.steps.step("render")
     image, _ = composite(factory, objects, plate, floor)
+    args.steps.step("write")
     write_image(args.output, image, args.exposure)
     print(f"{args.output}: {len(objects)} object(s) composited into {args.background}")
     return 0

@@ -4,17 +4,13 @@ from __future__ import annotations
 import time
 
 from ..errors import EnvlightsError
-from ..io import OutputPlan
-from ..lights import COLOURS, METHODS, LightSet, cluster_lights, generate_lights, strong_weak
-from ..lights._cluster import check_radius
-from ..render import PLOT_SUFFIXES, plot_lights
-from ..sampling import DOMAINS, SEQUENCES
 from ._checks import MAX_SEED, bounded_int, check_light_count, check_map_options
 from ._common import EPILOG, _positive_int, add_map_arguments, load_map, require_matplotlib
+from ._names import COLOURS, DOMAINS, METHODS, SEQUENCES
+from .export import add_export_argument, check_exports, radiance_unit, run_exports
 
 #: The most Lloyd iterations --iterations takes (each costs a pass over the map's points).
 MAX_ITERATIONS = 1_000_000
-from .export import add_export_argument, check_exports, radiance_unit, run_exports
 
 
 def add_parser(sub) -> None:
@@ -52,6 +48,11 @@ def add_parser(sub) -> None:
 
 
 def cmd_sample(args) -> int:
+    from ..io import OutputPlan
+    from ..lights import LightSet, cluster_lights, generate_lights, strong_weak
+    from ..lights._cluster import check_radius
+    from ..render import PLOT_SUFFIXES, plot_lights
+
     if args.plot:
         require_matplotlib("--plot")
     split = args.strong is not None or args.weak is not None
@@ -77,6 +78,9 @@ def cmd_sample(args) -> int:
     check_light_count(total, option="--strong/--weak" if split else "-n", plot=args.plot is not None)
     with OutputPlan({"-o": args.output, "--plot": args.plot}, inputs={"the map": args.map, "--init": args.init},
                     suffixes={"--plot": PLOT_SUFFIXES}):
+        args.steps.plan("read the map", "make the lights", args.cluster_radius and "cluster", "write",
+                        args.plot and "plot", args.export and "export")
+        args.steps.step("read the map")
         init = LightSet.load(args.init) if args.init else None
         if init is not None and len(init) != args.n:
             raise EnvlightsError(f"{args.init}: has {len(init)} lights, but -n asks for {args.n}")
@@ -90,18 +94,22 @@ def cmd_sample(args) -> int:
                 options["init"] = init
         elif args.method == "iid":
             options.update(seed=args.seed)
+        args.steps.step("make the lights")
         t = time.perf_counter()
         if split:
             lights = strong_weak(envmap, args.strong, args.weak)
         else:
             lights = generate_lights(envmap, args.n, method=args.method, **options)
         if args.cluster_radius:
+            args.steps.step("cluster")
             lights = cluster_lights(lights, args.cluster_radius)
         seconds = time.perf_counter() - t
         lights.extra["seconds"] = round(seconds, 6)
         lights.extra.update(radiance_unit(args))
+        args.steps.step("write")
         lights.save(args.output)
         if args.plot:
+            args.steps.step("plot")
             plot_lights(envmap, lights, args.plot)
     y = lights.luminance
     what = (f"{int(lights.strong.sum())} strong + {int((~lights.strong).sum())} weak" if lights.strong is not None
@@ -115,6 +123,8 @@ def cmd_sample(args) -> int:
               f"{c['shadow_maps_saved']} shadow map(s) saved"
               + (f" ({c['demoted']} strong light(s) within the radius of a stronger one made weak)"
                  if "demoted" in c else ""))
+    if args.export:
+        args.steps.step("export")
     for line in run_exports(args, args.output):
         print(line)
     return 0

@@ -9,16 +9,14 @@ from __future__ import annotations
 
 import itertools
 import json
-import os
 import time
 from pathlib import Path
 
 from ..errors import EnvlightsError
-from ..lights import COLOURS
-from ..sampling import DOMAINS, SEQUENCES
-from ..temporal import DEFAULT_METHOD, FILTERS, STABLE_KEYS, STREAM_METHODS, LightStream
-from ..video import ON_ERROR, PRIMARIES, TRANSFERS, PreviewWriter, open_source
+from ._names import (COLOURS, DEFAULT_METHOD, DOMAINS, FILTERS, ON_ERROR, PRIMARIES, SEQUENCES, STABLE_KEYS,
+                     STREAM_METHODS, TRANSFERS)
 from ._common import EPILOG, _positive_float, _positive_int, add_map_arguments, check_writable, source_files
+from ._progress import frames_bar
 from .export import add_export_argument, check_exports, radiance_unit, run_exports
 
 
@@ -62,8 +60,6 @@ def add_parser(sub) -> None:
     s.add_argument("-o", "--output", required=True, help="JSON Lines file to write (one light set a line)")
     s.add_argument("--preview", metavar="VIDEO", help="also write a video of the frames with their lights drawn")
     add_export_argument(s)
-    s.add_argument("--progress", choices=("auto", "on", "off"), default="auto",
-                   help="progress bar on stderr (default auto: when stderr is a terminal)")
     s.set_defaults(func=cmd_video)
 
 
@@ -81,6 +77,8 @@ def _method_options(args) -> dict:
 
 
 def _source(args):
+    from ..video import open_source
+
     if args.calibration is not None and args.projection == "latlong":
         projection = None                          # the calibration file says (default latlong)
     else:
@@ -120,6 +118,9 @@ class _Lines:
 
 
 def cmd_video(args) -> int:
+    from ..temporal import LightStream
+    from ..video import PreviewWriter
+
     inputs = source_files(args.source) + [getattr(args, "calibration", None)]
     check_writable(args.output, inputs)
     check_writable(args.preview, inputs)
@@ -189,8 +190,4 @@ def _emit(lights, lines, preview, pending) -> None:
 
 
 def _progress(args, total):
-    if args.progress == "off" or (args.progress == "auto" and not os.isatty(2)):
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="frame", desc="envlights video", dynamic_ncols=True, leave=True)
+    return frames_bar(args, total, unit="frame", desc="envlights video")

@@ -10,17 +10,10 @@ from __future__ import annotations
 import os
 import time
 
-import numpy as np
-
-from ..colour import luminance
 from ..errors import EnvlightsError
-from ..render import Camera
 from ._common import check_writable
-from ..lights import LightSet
 from ._scene import (add_scene_arguments, lights_frames, load_env, load_objects, scene_camera, scene_cuts, scene_inputs,
                      write_png_pixels)
-
-_NO_LIGHTS = LightSet(np.zeros((0, 3)), np.zeros((0, 3)))
 
 _BLIT_FS = """
 #version 330
@@ -53,8 +46,10 @@ void main() { colour = vec4(1.0, 0.35, 0.1, 1.0); }
 """
 
 
-def _marker_matrix(cam) -> np.ndarray:
+def _marker_matrix(cam):
     """Rotation + projection (no translation) of the camera: light directions as points at infinity."""
+    import numpy as np
+
     right, up, forward = cam.basis()
     tan_x = np.tan(np.radians(cam.fov) / 2.0)
     tan_y = tan_x * cam.height / cam.width
@@ -148,6 +143,13 @@ def live_lights(args, env):
 
 
 def cmd_view(args) -> int:
+    import numpy as np
+
+    from ..colour import luminance
+    from ..lights import LightSet
+    from ..render import Camera
+
+    no_lights = LightSet(np.zeros((0, 3)), np.zeros((0, 3)))
     check_live_options(args)
     if args.screenshot:
         check_writable(args.screenshot, scene_inputs(args))
@@ -209,7 +211,7 @@ def cmd_view(args) -> int:
             if glfw.get_key(window, glfw.KEY_L) == glfw.PRESS:
                 show_markers = not show_markers
             current = poll()
-            lights, strong, frame_map = current if current is not None else (_NO_LIGHTS, None, None)
+            lights, strong, frame_map = current if current is not None else (no_lights, None, None)
             if frame_map is not None and frame_map is not env:
                 env = frame_map
                 renderer.set_envmap(env)

@@ -1,0 +1,118 @@
+"""Commands start fast: ``envlights --help`` and every ``envlights CMD --help`` load none of the numerics.
+
+Measured by the modules a fresh interpreter holds after the import and the help (never by time: the start-up
+time itself is measured with ``/usr/bin/time`` and reported in docs/guide/commands.md).
+"""
+import importlib
+import json
+import subprocess
+import sys
+
+import pytest
+
+from envlights.cli import build_parser
+from envlights.cli._names import SOURCES
+import envlights.cli._names as names
+
+from hardening_helpers import ENV
+
+#: Top-level packages that the parser must not load (each costs 0.05 to 1.2 s of start-up).
+HEAVY = ("numpy", "scipy", "numba", "llvmlite", "cv2", "dask", "distributed", "av", "moderngl", "glcontext",
+         "trimesh", "matplotlib", "OpenEXR", "mitsuba", "drjit", "tqdm", "jsonschema", "colour", "pygltflib", "pxr",
+         "aiohttp", "glfw", "threadpoolctl", "importlib.metadata")
+
+_PROBE = """
+import contextlib, io, json, sys
+argv = json.loads(sys.argv[1])
+if argv is None:
+    import envlights.cli
+    envlights.cli.build_parser()
+    status = 0
+else:
+    from envlights.cli import main
+    with contextlib.redirect_stdout(io.StringIO()) as out:
+        status = main(argv)
+heavy = json.loads(sys.argv[2])
+print(json.dumps({"status": status, "loaded": sorted(m for m in sys.modules if m in heavy or m.split('.')[0] in heavy),
+                  "envlights": sorted(m for m in sys.modules if m.startswith("envlights."))}))
+"""
+
+
+def _probe(argv):
+    r = subprocess.run([sys.executable, "-c", _PROBE, json.dumps(argv), json.dumps(HEAVY)], capture_output=True,
+                       text=True, env=ENV, timeout=120)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _commands():
+    """Every command and bench of the parser: ``[[CMD], [bench, NAME], ...]``."""
+    import argparse
+
+    out = []
+
+    def walk(parser, prefix):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, child in action.choices.items():
+                    out.append(prefix + [name])
+                    walk(child, prefix + [name])
+
+    walk(build_parser(), [])
+    return out
+
+
+def test_import_and_parser_load_no_numerics():
+    got = _probe(None)
+    assert got["loaded"] == [], f"import envlights.cli + build_parser() loaded {got['loaded']}"
+    # the library's own numeric packages stay unloaded too: only the command line, io's lazy front and errors
+    assert all(m.startswith(("envlights.cli", "envlights.io", "envlights.errors", "envlights._caches"))
+               for m in got["envlights"]), got["envlights"]
+
+
+@pytest.mark.parametrize("argv", [[]] + _commands(), ids=lambda a: " ".join(a) or "envlights")
+def test_every_help_loads_no_numerics(argv):
+    got = _probe(argv + ["--help"])
+    assert got["status"] == 0
+    assert got["loaded"] == [], f"envlights {' '.join(argv)} --help loaded {got['loaded']}"
+
+
+def test_a_bad_option_is_refused_before_the_numerics_load():
+    got = _probe(["sample", "m.exr", "-n", "0", "-o", "x.json"])
+    assert got["status"] == 2 and got["loaded"] == []
+
+
+def test_the_probe_sees_heavy_imports():
+    """The probe is not blind: a command that runs loads numpy, and the test above would say so."""
+    got = _probe(["export", "missing.json", "-o", "x.gltf"])
+    assert got["status"] == 2 and "numpy" in got["loaded"]
+
+
+@pytest.mark.parametrize("name", sorted(SOURCES))
+def test_the_parser_names_are_the_library_constants(name):
+    """cli/_names.py copies the library's choices and defaults so that --help needs no numpy: they must agree."""
+    module, attr = SOURCES[name]
+    value = getattr(importlib.import_module(module), attr)
+    mine = getattr(names, name)
+    if isinstance(value, dict):
+        value = tuple(value) if not isinstance(mine, dict) else {k: tuple(v) for k, v in value.items()}
+    assert mine == (tuple(value) if isinstance(value, (list, tuple)) else value)
+
+
+def test_every_name_has_a_source():
+    copied = {k for k in vars(names) if k.isupper() and k != "SOURCES"}
+    assert copied == set(SOURCES)
+
+
+def test_bench_help_lists_every_bench(capsys):
+    from envlights.cli import main
+    from envlights.cli.bench import BENCHES
+
+    benches = {a[1] for a in _commands() if a[0] == "bench" and len(a) == 2}
+    assert benches == set(BENCHES) and {"video", "batch"} <= benches
+    assert main(["bench", "--help"]) == 0
+    text = capsys.readouterr().out
+    assert all(f"    {b} " in text for b in benches)
+    assert main(["--help"]) == 0
+    words = " ".join(capsys.readouterr().out.split())
+    assert f"bench benchmarks: {', '.join(BENCHES)} (default speed)" in words
