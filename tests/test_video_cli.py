@@ -73,7 +73,7 @@ def test_interrupted_run_leaves_valid_lines(tmp_path, capsys, monkeypatch):
                     raise KeyboardInterrupt
                 yield f
 
-    monkeypatch.setattr(cli_video, "open_source", lambda spec, **kw: Interrupted(real_open(spec, **kw)))
+    monkeypatch.setattr("envlights.video.open_source", lambda spec, **kw: Interrupted(real_open(spec, **kw)))
     out = tmp_path / "lights.jsonl"
     code, _, err = _run(["video", "synthetic:static?frames=10&width=32", "-n", 4, "--filter", "none", "-o", out,
                          "--preview", tmp_path / "p.mp4"], capsys)

@@ -20,10 +20,11 @@ def _vec3(text: str) -> tuple:
     return v
 
 
-def add_scene_arguments(p: argparse.ArgumentParser, builtin: bool = True) -> None:
-    """Map, geometry, material, lights, camera and quality options."""
+def add_scene_arguments(p: argparse.ArgumentParser, builtin: bool = True, env_help: str | None = None) -> None:
+    """Map, geometry, material, lights, camera and quality options (``env_help``: what ``--env`` is, where it is
+    not the default's "lights made from it, and the background")."""
     g = p.add_argument_group("map")
-    g.add_argument("--env", help="the environment map (lights are made from it; it is the background)")
+    g.add_argument("--env", help=env_help or "the environment map (lights are made from it; it is the background)")
     g.add_argument("--projection", choices=("latlong", "fisheye", "angular"), default="latlong")
     g.add_argument("--rotate", type=_floats3, metavar="YAW[,PITCH[,ROLL]]", help="rotate the map (degrees)")
     s = p.add_argument_group("scene")

@@ -27,7 +27,10 @@ def add_parser(sub) -> None:
                                    "stands for the real floor; the scene is rendered with and without the "
                                    "objects and the difference is added to the background plate.")
     c.add_argument("--background", required=True, help="the plate: an HDR image seen by the camera (EXR, HDR)")
-    add_scene_arguments(c, builtin=False)
+    add_scene_arguments(c, builtin=False, env_help="the HDR map of the lighting where the plate was taken (a "
+                        "light probe or lat-long capture, same world frame as the camera): the lights, and the cuts "
+                        "of --cuts auto, are made from it; it is not shown (the plate is the background). Not "
+                        "needed with --lights FILE")
     c.add_argument("--floor-albedo", default="0.8", help="albedo of the local floor: V or R,G,B (default 0.8)")
     c.add_argument("--floor-height", type=float, default=None,
                    help="height of the local floor (default: the lowest point of the meshes)")
