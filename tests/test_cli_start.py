@@ -116,3 +116,24 @@ def test_bench_help_lists_every_bench(capsys):
     assert main(["--help"]) == 0
     words = " ".join(capsys.readouterr().out.split())
     assert f"bench benchmarks: {', '.join(BENCHES)} (default speed)" in words
+
+
+@pytest.mark.parametrize("argv", [[]] + _commands(), ids=lambda a: " ".join(a) or "envlights")
+def test_help_points_at_the_formats_in_the_repository(argv, capsys):
+    """No --help sends a user to ../shared/CONVENTIONS.md, a file outside the repository and the package."""
+    from envlights.cli import main
+
+    assert main(argv + ["--help"]) == 0
+    text = capsys.readouterr().out
+    assert "CONVENTIONS" not in text
+    if argv[:1] in (["sample"], ["cuts"], ["video"], []):
+        assert "docs/formats.md" in " ".join(text.split())
+
+
+def test_composite_env_says_what_it_is(capsys):
+    from envlights.cli import main
+
+    assert main(["composite", "--help"]) == 0
+    words = " ".join(capsys.readouterr().out.split())
+    assert "it is not shown (the plate is the background)" in words
+    assert "it is the background)" not in words.replace("(the plate is the background)", "")

@@ -140,7 +140,8 @@ def test_calibration_file_is_valid(tmp_path):
     obj = json.loads(out.read_text())
     assert {"cx", "cy", "radius", "fov", "lens", "rotate", "scale", "response", "projection"} <= set(obj)
     _refused(dict(obj, focal=3), "calibration", "focal")                            # unknown field
-    _refused(dict(obj, projection="latlong"), "calibration", "not valid under the schema's rule allOf/")  # fov/lens, cx for latlong
+    # fov, lens, cx, cy and radius do not apply to a lat-long map
+    _refused(dict(obj, projection="latlong"), "calibration", "not valid under the schema's rule allOf/")
     _refused(dict(obj, radius=0), "calibration", "radius")
     _refused(dict(obj, response=obj["response"][:10]), "calibration", "response")
     # the loader refuses what the schema refuses

@@ -60,7 +60,7 @@ def add_scene_arguments(p: argparse.ArgumentParser, builtin: bool = True, env_he
                          "shadowed strong lights for the map's concentrated light and cuts of the rest)")
     lg.add_argument("--weak-shadows", choices=("nearest", "none"), default="nearest",
                     help="weak lights share their nearest strong light's shadow (default) or are unshadowed")
-    c = p.add_argument_group("camera (CONVENTIONS.md: horizontal field of view)")
+    c = p.add_argument_group("camera (fov is the horizontal field of view, as Mitsuba's default)")
     c.add_argument("--camera-origin", type=_vec3, help="eye x,y,z (default: framing the scene)")
     c.add_argument("--camera-target", type=_vec3, help="point looked at x,y,z")
     c.add_argument("--fov", type=float, default=None, help="horizontal field of view in degrees (default 50)")

@@ -16,7 +16,7 @@ def add_parser(sub) -> None:
                                    "axes, give each cap the first pool lights inside it (their powers rescaled to "
                                    "the map's energy in the cap) and write the lists, per-cut offsets and counts and "
                                    "an octahedral look-up table normal -> cut (.npz: GPU layout; .json: a light set "
-                                   "of CONVENTIONS.md per cut).", epilog=EPILOG)
+                                   "of docs/formats.md per cut).", epilog=EPILOG)
     c.add_argument("map", help="HDR map: .exr, .hdr or .pfm")
     c.add_argument("--pool", type=int, default=POOL, help=f"progressive pool size (default {POOL})")
     c.add_argument("--cuts", type=int, default=CUTS, help=f"number of cuts (default {CUTS})")

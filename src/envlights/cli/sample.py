@@ -1,4 +1,4 @@
-"""``envlights sample MAP -n N``: a map to N lights, written as the light-set JSON of CONVENTIONS.md."""
+"""``envlights sample MAP -n N``: a map to N lights, written as the light-set JSON of docs/formats.md."""
 from __future__ import annotations
 
 import time
@@ -17,7 +17,7 @@ def add_parser(sub) -> None:
     """Register ``sample`` on the sub-command parsers ``sub``."""
     s = sub.add_parser("sample", help="make n lights from a map and write them as JSON",
                        description="Make N directional lights from an HDR map (EXR, HDR, PFM) and write the light "
-                                   "set JSON of CONVENTIONS.md.", epilog=EPILOG)
+                                   "set JSON of docs/formats.md.", epilog=EPILOG)
     s.add_argument("map", help="HDR map: .exr, .hdr or .pfm")
     s.add_argument("-n", type=_positive_int, help="number of lights (not with --strong/--weak)")
     s.add_argument("--method", choices=list(METHODS), default="accurate",

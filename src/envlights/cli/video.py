@@ -1,7 +1,7 @@
 """``envlights video SOURCE -n 72 -o lights.jsonl``: an HDR video to filtered light sets, one JSON line a frame.
 
 The lines are written as the frames arrive (each line flushed), so the file is valid JSON Lines after every line
-and, on an error or an interrupt, holds the light sets of the frames done (CONVENTIONS.md: one light-set object
+and, on an error or an interrupt, holds the light sets of the frames done (docs/formats.md: one light-set object
 a line, ``"frame"`` the frame number, the same number of lights in every line, light k the same light in every
 line). ``--preview out.mp4`` writes a video of the frames with their lights drawn over them.
 """
@@ -27,7 +27,7 @@ def add_parser(sub) -> None:
         description="Make N directional lights for every frame of an HDR video -- light k the same light in every "
                     "frame (by default the first frame's lights, their directions fixed and their powers from "
                     "every frame; other methods filtered over time) -- and write one light-set JSON object a line "
-                    "(CONVENTIONS.md) as the frames arrive.", epilog=EPILOG)
+                    "(docs/formats.md) as the frames arrive.", epilog=EPILOG)
     s.add_argument("source", help="a folder of HDR frames (.exr, .hdr, .pfm), a glob, a video file, camera:N "
                                   "or synthetic:NAME[?key=value&...] (static, turn, moving-light, lamp, crossfade)")
     s.add_argument("-n", type=_positive_int, default=72, help="number of lights a frame (default 72)")
