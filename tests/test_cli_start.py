@@ -137,3 +137,11 @@ def test_composite_env_says_what_it_is(capsys):
     words = " ".join(capsys.readouterr().out.split())
     assert "it is not shown (the plate is the background)" in words
     assert "it is the background)" not in words.replace("(the plate is the background)", "")
+
+
+def test_version_is_looked_up_when_asked(capsys):
+    from envlights import __version__
+    from envlights.cli import main
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out == f"envlights {__version__}\n"

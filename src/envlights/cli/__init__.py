@@ -98,6 +98,7 @@ def _run(argv) -> int:
         warnings.showwarning = _warning_to_stderr
         parser = build_parser()
         args = parser.parse_args(argv)          # --help and bad options end here, before numpy is imported
+        args.argv = list(sys.argv[1:] if argv is None else argv)
         if args.command is None:
             parser.print_help()
             return 0
