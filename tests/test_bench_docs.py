@@ -40,3 +40,20 @@ def test_docs_quality_md_is_the_bench_output_of_docs_quality_json():
     assert re.search(r"^envlights bench quality .*--markdown docs/quality\.md", page, re.M)
     for table in (format_quality(results), format_targets(results), format_ratios(results)):
         assert table and _text(table) in _text(page)
+
+
+def test_bench_start_times_every_command(tmp_path, capsys):
+    """The start-up bench runs every --help in a fresh process (what it measures is not asserted: no timed tests)."""
+    from envlights.cli import build_parser
+    from envlights.cli._bench_pages import start_commands
+
+    js = tmp_path / "start.json"
+    assert main(["bench", "start", "--repeat", "1", "--json", str(js)]) == 0
+    rows = json.loads(js.read_text())["rows"]
+    names = {r["command"] for r in rows}
+    assert names == {" ".join(["envlights", *c, "--help"]) for c in start_commands(build_parser())} | {
+        "envlights --version"}
+    assert {"envlights bench video --help", "envlights bench batch --help", "envlights composite --help"} <= names
+    assert all(0 < r["best_s"] <= r["median_s"] and r["ok"] == (r["best_s"] <= 0.3) for r in rows)
+    out = capsys.readouterr().out
+    assert "| `envlights sample --help` |" in out and "floor 0.3 s: " in out
