@@ -51,9 +51,9 @@ def test_bench_start_times_every_command(tmp_path, capsys):
     assert main(["bench", "start", "--repeat", "1", "--json", str(js)]) == 0
     rows = json.loads(js.read_text())["rows"]
     names = {r["command"] for r in rows}
-    assert names == {" ".join(["envlights", *c, "--help"]) for c in start_commands(build_parser())} | {
-        "envlights --version"}
+    assert names == {" ".join(["envlights", *c, "--help"]) for c in start_commands(build_parser())}
     assert {"envlights bench video --help", "envlights bench batch --help", "envlights composite --help"} <= names
     assert all(0 < r["best_s"] <= r["median_s"] and r["ok"] == (r["best_s"] <= 0.3) for r in rows)
+    assert all(0 < r["cpu_s"] and r["ok_cpu"] == (r["cpu_s"] <= 0.3) for r in rows)
     out = capsys.readouterr().out
-    assert "| `envlights sample --help` |" in out and "floor 0.3 s: " in out
+    assert "| `envlights sample --help` |" in out and "floor 0.3 s, CPU time: " in out

@@ -25,8 +25,9 @@ from hardening_helpers import ENV
 BAR = re.compile(r"\d+%\|.*\| *\d+/\d+ \[\d\d:\d\d")
 
 
-def _on_terminal(argv, cwd, stderr_tty=True):
-    """Run ``envlights ARGV`` with stderr a pseudo-terminal (or a pipe); ``(status, stdout, stderr)``."""
+def _on_terminal(argv, cwd, stderr_tty=True, stdout_tty=False):
+    """Run ``envlights ARGV`` with stderr a pseudo-terminal (or a pipe), stdout a file (or the same terminal);
+    ``(status, stdout, stderr)`` (with ``stdout_tty``, all that reached the terminal is in the third)."""
     out_path = cwd / "stdout.txt"
     with open(out_path, "wb") as out:
         if not stderr_tty:
@@ -36,7 +37,7 @@ def _on_terminal(argv, cwd, stderr_tty=True):
         master, slave = pty.openpty()
         fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 160, 0, 0))
         p = subprocess.Popen([sys.executable, "-m", "envlights", *map(str, argv)], stdin=subprocess.DEVNULL,
-                             stdout=out, stderr=slave, cwd=cwd, env=ENV)
+                             stdout=slave if stdout_tty else out, stderr=slave, cwd=cwd, env=ENV)
         os.close(slave)
         chunks = []
         try:
@@ -62,10 +63,12 @@ def _cases(small_exr):
         "video": ["video", "synthetic:static?frames=3&width=32", "-n", "4", "--filter", "none", "-o", "l.jsonl"],
         "batch": ["batch", small_exr, "-n", "4", "--method", "progressive", "--workers", "0", "-o", "out"],
         "bench": ["bench", "quality", small_exr, "-n", "2", "--methods", "median-cut", "--no-lights"],
+        "render": ["render", "--env", small_exr, "--scene", "plane", "-n", "4", "--method", "progressive",
+                   "--size", "16x12", "-o", "r.png"],
     }
 
 
-@pytest.mark.parametrize("command", ["sample", "cuts", "video", "batch", "bench"])
+@pytest.mark.parametrize("command", ["sample", "cuts", "video", "batch", "bench", "render"])
 def test_a_bar_on_a_terminal_none_in_a_pipe_none_with_q(command, small_exr, tmp_path):
     argv = _cases(small_exr)[command]
     for mode in ("terminal", "pipe", "quiet"):
@@ -85,6 +88,15 @@ def test_a_bar_on_a_terminal_none_in_a_pipe_none_with_q(command, small_exr, tmp_
             assert out.strip(), mode                          # ... which the run without -q prints
         if command == "bench":
             assert "| median-cut |" in out                    # a benchmark's tables are its result: -q keeps them
+
+
+def test_a_line_printed_while_a_bar_is_drawn_gets_a_line_of_its_own(small_exr, tmp_path):
+    """stdout and stderr on one terminal: the summary line is not written into the bar's line."""
+    status, _, text = _on_terminal(_cases(small_exr)["sample"], tmp_path, stdout_tty=True)
+    assert status == 0 and BAR.search(text)
+    lines = text.replace("\r\n", "\n").split("\n")
+    summary = [line for line in lines if "lights.json: 8 lights" in line]
+    assert len(summary) == 1 and summary[0].split("\r")[-1].startswith("lights.json: 8 lights"), summary
 
 
 def test_v_says_each_step_with_its_time(small_exr, tmp_path, capsys):

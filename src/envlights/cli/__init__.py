@@ -17,7 +17,7 @@ from ..errors import EnvlightsError, EnvlightsWarning
 from ..io._signals import closing, install_handlers, is_program, remove_temporaries, restore_handlers
 from . import batch, bench, calibrate, cuts, export, render, sample, video, view
 from ._common import EPILOG
-from ._progress import Steps, add_output_options, quiet, verbosity
+from ._progress import BarSafeStream, Steps, add_output_options, quiet, verbosity
 
 
 def _print_stderr(text: str) -> None:
@@ -113,6 +113,10 @@ def _run(argv) -> int:
             with np.errstate(all="ignore"), contextlib.ExitStack() as stack:
                 if quiet(args) and not getattr(args, "results_on_stdout", False):
                     stack.enter_context(contextlib.redirect_stdout(stack.enter_context(open(os.devnull, "w"))))
+                elif args.steps.enabled:            # bars on: a printed line goes round them
+                    safe = BarSafeStream(sys.stdout)
+                    stack.callback(safe.flush)
+                    stack.enter_context(contextlib.redirect_stdout(safe))
                 status = args.func(args)
             ok = True
             return status

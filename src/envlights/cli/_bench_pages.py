@@ -1,8 +1,8 @@
 """Benchmark pages and the start-up bench: ``bench quality --markdown`` and ``envlights bench start``.
 
-``envlights bench start`` times the command line itself: every ``envlights CMD --help`` (and ``envlights
---help``, ``--version``) in a fresh interpreter, best of ``--repeat`` runs, against the 0.3 s floor of issue 17,
-with the load average beside it (a loaded machine is slower; the floor is for an idle core).
+``envlights bench start`` times the command line itself: ``envlights --help`` and every ``envlights CMD --help``
+in a fresh interpreter, best of ``--repeat`` runs, wall and CPU time, against the 0.3 s floor of issue 17, with
+the load average beside it (a loaded machine's wall time counts the waits for a core; the CPU time does not).
 """
 from __future__ import annotations
 
@@ -61,22 +61,30 @@ def start_commands(parser) -> list[list[str]]:
 
 
 def start_times(commands, repeat: int = 5, progress=None) -> list[dict]:
-    """Wall time of ``python -m envlights CMD --help`` (and ``--version``) in a fresh process, ``repeat`` times each.
+    """Wall and CPU time of ``python -m envlights CMD --help`` in a fresh process, ``repeat`` times each.
 
-    Returns one row a command: ``command``, ``best_s``, ``median_s``, ``floor_s`` and ``ok`` (best within the floor).
+    Returns one row a command: ``command``, ``best_s`` and ``median_s`` (wall), ``cpu_s`` (the least user + system
+    CPU time of the child: about what the start takes on an idle core, where a shared machine's wall time also
+    counts the waits for a core), ``floor_s``, and ``ok`` / ``ok_cpu`` (best wall / CPU time within the floor).
     The environment is this process's (so ``PYTHONPATH`` picks the same envlights).
     """
+    import resource
+
     rows = []
-    for argv in [c + ["--help"] for c in commands] + [["--version"]]:
-        times = []
+    for argv in [c + ["--help"] for c in commands]:
+        times, cpu = [], []
         for _ in range(repeat):
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
             t = time.perf_counter()
             subprocess.run([sys.executable, "-m", "envlights", *argv], stdin=subprocess.DEVNULL,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
             times.append(time.perf_counter() - t)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
         times.sort()
         rows.append({"command": " ".join(["envlights", *argv]), "best_s": times[0],
-                     "median_s": times[len(times) // 2], "floor_s": START_FLOOR_S, "ok": times[0] <= START_FLOOR_S})
+                     "median_s": times[len(times) // 2], "cpu_s": min(cpu), "floor_s": START_FLOOR_S,
+                     "ok": times[0] <= START_FLOOR_S, "ok_cpu": min(cpu) <= START_FLOOR_S})
         if progress is not None:
             progress(1)
     return rows
@@ -84,8 +92,8 @@ def start_times(commands, repeat: int = 5, progress=None) -> list[dict]:
 
 def format_start(rows) -> str:
     """The rows of :func:`start_times` as a Markdown table."""
-    out = ["| command | best | median | floor | |", "|---|---|---|---|---|"]
+    out = ["| command | wall, best | wall, median | CPU, least | floor | wall | CPU |", "|---|---|---|---|---|---|---|"]
     for r in rows:
-        out.append(f"| `{r['command']}` | {r['best_s']:.3f} s | {r['median_s']:.3f} s | {r['floor_s']:.1f} s | "
-                   f"{'PASS' if r['ok'] else 'FAIL'} |")
+        out.append(f"| `{r['command']}` | {r['best_s']:.3f} s | {r['median_s']:.3f} s | {r['cpu_s']:.3f} s | "
+                   f"{r['floor_s']:.1f} s | {'PASS' if r['ok'] else 'FAIL'} | {'PASS' if r['ok_cpu'] else 'FAIL'} |")
     return "\n".join(out)

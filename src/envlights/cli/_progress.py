@@ -147,3 +147,35 @@ def frames_bar(args, total=None, unit: str = "frame", desc: str | None = None):
 
     return tqdm(total=total, unit=unit, desc=desc or f"envlights {getattr(args, 'command', '')}".strip(),
                 file=sys.stderr, dynamic_ncols=True, leave=False)
+
+
+class BarSafeStream:
+    """A text stream (stdout) that writes whole lines only, each with the progress bars taken off the terminal
+    first and put back after (``tqdm.external_write_mode``), so a line a command prints while a bar is drawn on the
+    same terminal gets a line of its own. Everything else is the wrapped stream's."""
+
+    def __init__(self, stream):
+        self._stream, self._pending = stream, ""
+
+    def _emit(self, text: str) -> None:
+        from tqdm import tqdm
+
+        with tqdm.external_write_mode(file=sys.stderr):      # the bars are on stderr
+            self._stream.write(text)
+            self._stream.flush()
+
+    def write(self, text: str) -> int:
+        self._pending += text
+        if "\n" in self._pending:
+            done, self._pending = self._pending.rsplit("\n", 1)
+            self._emit(done + "\n")
+        return len(text)
+
+    def flush(self) -> None:
+        if self._pending:
+            text, self._pending = self._pending, ""
+            self._emit(text)
+        self._stream.flush()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)

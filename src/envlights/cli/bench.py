@@ -23,7 +23,7 @@ BENCHES = {
     "render": "reference renders with Mitsuba 3 (needs envlights[reference]); --renderer gl: the real-time renderer",
     "video": "light streams on synthetic video: flicker, error, delay, motion, speed, memory",
     "batch": "batch throughput on 1 and 2 local Dask workers, scheduler overhead",
-    "start": "start-up time of envlights --help and every CMD --help in a fresh process (floor 0.3 s)",
+    "start": "start-up time of envlights --help and every CMD --help in a fresh process, wall and CPU (floor 0.3 s)",
 }
 
 #: The most timed runs --repeat takes (bench speed keeps a 256 x 128 frame, 0.4 MB, for each).
@@ -145,9 +145,10 @@ def add_parser(sub) -> None:
     bb.set_defaults(func=cmd_bench_batch)
 
     st = bsub.add_parser("start", help=BENCHES["start"],
-                         description="Time 'python -m envlights --help', every 'envlights CMD --help' and --version, "
-                                     "each in a fresh process, best and median of --repeat runs, against the 0.3 s "
-                                     "floor (for an idle core: the load average is printed beside).")
+                         description="Time 'python -m envlights --help' and every 'envlights CMD --help', each in a "
+                                     "fresh process, best and median wall time and least CPU time of --repeat runs, "
+                                     "against the 0.3 s floor (for an idle core: the load average is printed beside; "
+                                     "the CPU time is what an idle core would take).")
     st.add_argument("--repeat", type=bounded_int(1, 1000, "a whole number of runs"), default=5,
                     help="runs per command (default 5)")
     st.add_argument("--json", help="also write the rows as JSON")
@@ -353,7 +354,7 @@ def cmd_bench_start(args) -> int:
     with OutputPlan({"--json": args.json}):
         commands = start_commands(build_parser())
         before = load_average()
-        bar = frames_bar(args, len(commands) + 1, unit="command", desc="envlights bench start")
+        bar = frames_bar(args, len(commands), unit="command", desc="envlights bench start")
         rows = start_times(commands, repeat=args.repeat, progress=None if bar is None else bar.update)
         if bar is not None:
             bar.close()
@@ -361,9 +362,10 @@ def cmd_bench_start(args) -> int:
         print(f"envlights bench start -- python -m envlights ... in a fresh process, best of {args.repeat} -- "
               f"{machine()} -- load average {before} before, {after} after")
         print(format_start(rows))
-        failed = [r["command"] for r in rows if not r["ok"]]
-        print(f"floor {rows[0]['floor_s']:.1f} s: " + ("PASS (every command)" if not failed else
-                                                        f"FAIL ({len(failed)} of {len(rows)} over it)"))
+        for key, what in (("ok", "wall time"), ("ok_cpu", "CPU time")):
+            failed = [r["command"] for r in rows if not r[key]]
+            print(f"floor {rows[0]['floor_s']:.1f} s, {what}: " + ("PASS (every command)" if not failed else
+                                                                   f"FAIL ({len(failed)} of {len(rows)} over it)"))
         if args.json:
             write_json(args.json, {"machine": machine(), "load_before": before, "load_after": after, "rows": rows})
     return 0
