@@ -68,6 +68,10 @@ def test_wheel_holds_the_package_data(wheel):
     for name in ("city.exr", "forest.exr", "studio.exr", "LICENSE.txt"):
         assert f"envlights/data/hdri/{name}" in names
     assert "envlights/data/bluenoise.npy" in names
+    from envlights.schemas import NAMES
+
+    for name in NAMES:                                  # the JSON Schemas of docs/formats.md
+        assert f"envlights/schemas/{name}.schema.json" in names
     assert not any(n.startswith("tests/") for n in names)
 
 
@@ -98,3 +102,13 @@ def test_installed_commands_run_from_another_folder(venv, tmp_path):
     lights = json.loads((tmp_path / "l.json").read_text())
     assert len(lights["lights"]) == 16 and lights["source"] == "city.exr"
     assert _run([exe, "--version"], cwd=tmp_path).stdout.strip() == f"envlights {PYPROJECT['project']['version']}"
+    # the installed schemas load and the light set written above is valid against its schema
+    code = ("from envlights import schemas; import envlights.schemas as s, sys; "
+            "print(s.__file__); print(schemas.validate_file('l.json'))")
+    where, count = _run([venv / "bin" / "python", "-c", code], cwd=tmp_path).stdout.split()
+    assert Path(where).is_relative_to(venv) and count == "1"
+    # the installed command's --help loads none of the numerics (tests/test_cli_start.py, from the wheel)
+    code = ("import sys, contextlib, io; from envlights.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()): main(['sample', '--help'])\n"
+            "print(sorted({'numpy', 'scipy', 'numba', 'cv2', 'dask'} & set(sys.modules)))")
+    assert _run([venv / "bin" / "python", "-c", code], cwd=tmp_path).stdout.strip() == "[]"
