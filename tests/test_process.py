@@ -57,7 +57,7 @@ def test_a_signal_at_any_moment_ends_in_one_line_and_leaves_nothing(work, tmp_pa
 def test_a_signal_while_the_outputs_are_written_removes_them(work, tmp_path, monkeypatch, capfd, signum, status):
     """The signal comes while the plot is half written (the light set's JSON already written to its temporary):
     the command ends with 130 / 143 and the one line, and neither file nor any temporary is left."""
-    from envlights.cli import main, sample
+    from envlights.cli import main
 
     def plot_then_signal(envmap, lights, path):
         with atomic_path(path) as tmp:
@@ -66,7 +66,7 @@ def test_a_signal_while_the_outputs_are_written_removes_them(work, tmp_path, mon
             os.kill(os.getpid(), signum)
             time.sleep(2)
 
-    monkeypatch.setattr(sample, "plot_lights", plot_then_signal)
+    monkeypatch.setattr("envlights.render.plot_lights", plot_then_signal)     # sample imports it when it runs
     monkeypatch.chdir(tmp_path)
     capfd.readouterr()
     assert main(["sample", str(work / "m.exr"), "-n", "4", "--method", "progressive", "-o", "x.json",

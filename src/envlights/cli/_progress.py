@@ -15,6 +15,7 @@ as ``args.steps``; a command marks each step with one line, ``args.steps.step("m
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import threading
 import time
@@ -64,6 +65,15 @@ def progress_enabled(args, stream=None) -> bool:
         return False
 
 
+def _fd_identity(fd: int):
+    """What descriptor ``fd`` points at (device, inode), or None where it cannot be told."""
+    try:
+        st = os.fstat(fd)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino
+
+
 class Steps:
     """The steps of one command as a progress bar (tqdm, on stderr), and with ``-v`` a line as each ends.
 
@@ -92,9 +102,12 @@ class Steps:
         self._ticker.start()
 
     def _tick(self) -> None:
+        terminal = _fd_identity(2)
         while not self._stop.wait(REFRESH_S):
             bar = self.bar
-            if bar is not None:
+            # not while a reader has pointed descriptor 2 at its capture file (envlights.io's quiet_output):
+            # the redraw would land in the library's diagnostics that an error message may quote
+            if bar is not None and _fd_identity(2) == terminal:
                 bar.refresh()
 
     def _end_current(self) -> None:
