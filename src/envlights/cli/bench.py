@@ -2,23 +2,29 @@
 from __future__ import annotations
 
 import argparse
+import builtins
 import os
-import sys
 from pathlib import Path
 
-from ..bench import (MOTION_METHODS, QUALITY_METHODS, default_maps, format_motion, format_quality, format_ratios,
-                     format_speed, format_targets, machine, motion, plot_quality, quality, speed)
-from ..bench import (accurate_steps, format_accurate_steps, format_accurate_vs_variance_min, format_lights,
-                     lights_quality, lights_speed)
-from ..bench import format_gl_accuracy, format_gl_speed, gl_accuracy, gl_baseline, gl_floors, gl_speed, load_average
-from ..bench import SPEED_COUNTS, SPEED_SIZES, gl_cuts_speed
 from ..errors import EnvlightsError
-from ..io import OutputPlan, write_json
-from ..lights import METHODS, generate_lights
-from ..render import PLOT_SUFFIXES, SHEET_SUFFIXES, bench_render
 from ._checks import bounded_int, check_light_count, check_map_options, method_list
 from ._common import (_ints, _positive_float, _positive_int, _size, add_map_arguments, check_writable, load_map,
                       require_matplotlib)
+from ._names import METHODS, MOTION_METHODS, QUALITY_METHODS, VIDEO_SEQUENCES
+from ._bench_gl import _gl_counts, _gl_cut_counts, _gl_sizes, cmd_bench_render_gl
+from ._bench_pages import write_markdown
+from ._progress import frames_bar, progress_enabled, quiet
+
+#: Every benchmark and its one-line help (``envlights --help`` and ``envlights bench --help`` list them all).
+BENCHES = {
+    "speed": "time the sampling on one core and print a table",
+    "quality": "accuracy against the exact ground truth, per map and geometric mean",
+    "motion": "how far light k moves when the map changes a little (exposure, noise, turn)",
+    "render": "reference renders with Mitsuba 3 (needs envlights[reference]); --renderer gl: the real-time renderer",
+    "video": "light streams on synthetic video: flicker, error, delay, motion, speed, memory",
+    "batch": "batch throughput on 1 and 2 local Dask workers against plain processes (the ceiling), scheduler overhead",
+    "start": "start-up time of envlights --help and every CMD --help in a fresh process, wall and CPU (floor 0.3 s)",
+}
 
 #: The most timed runs --repeat takes (bench speed keeps a 256 x 128 frame, 0.4 MB, for each).
 MAX_REPEAT = 10_000
@@ -28,11 +34,14 @@ MAX_SPP = 2 ** 20
 
 def add_parser(sub) -> None:
     """Register ``bench`` and its benchmarks on the sub-command parsers ``sub``."""
-    b = sub.add_parser("bench", help="benchmarks: speed (default), quality, motion, render",
-                       description="Benchmarks. 'envlights bench' alone runs 'bench speed'.")
-    b.set_defaults(func=cmd_bench_speed, map=None, repeat=50, json=None, big=True, big_dir=None)
+    b = sub.add_parser("bench", help=f"benchmarks: {', '.join(BENCHES)} (default speed)",
+                       description="The benchmarks that measure the figures the README states: "
+                                   f"{', '.join(BENCHES)}. 'envlights bench' alone runs 'bench speed'; "
+                                   "'envlights bench BENCH --help' says what each measures and how.")
+    b.set_defaults(func=cmd_bench_speed, map=None, repeat=50, json=None, big=True, big_dir=None,
+                   results_on_stdout=True)
     bsub = b.add_subparsers(dest="bench", metavar="BENCH")
-    sp = bsub.add_parser("speed", help="time the sampling on one core and print a table")
+    sp = bsub.add_parser("speed", help=BENCHES["speed"])
     sp.add_argument("--map", help="map to time with (default: the first map the repository ships)")
     sp.add_argument("--repeat", type=bounded_int(1, MAX_REPEAT, "a whole number of runs"), default=50,
                     help="timed runs per figure (default 50)")
@@ -44,7 +53,7 @@ def add_parser(sub) -> None:
                                                      "(default: $TMPDIR/envlights-bench)")
     sp.set_defaults(func=cmd_bench_speed)
 
-    q = bsub.add_parser("quality", help="accuracy against the exact ground truth, per map and geometric mean",
+    q = bsub.add_parser("quality", help=BENCHES["quality"],
                         description="Relative RMS error of irradiance E and glossy G_s over 1000 normals, power "
                                     "spread, energy error and time, for each method, map and n; then the error "
                                     "ratios of E: accurate / median-cut and progressive / iid (the core targets), "
@@ -52,13 +61,15 @@ def add_parser(sub) -> None:
                                     "variance-min, progressive / halton-latlong.")
     _add_run_arguments(q, [16, 64, 256], QUALITY_METHODS)
     q.add_argument("--plot", help="write error against n (log-log) as PNG (needs matplotlib: envlights[plot])")
+    q.add_argument("--markdown", metavar="FILE.md", help="also write the tables printed as a Markdown page, with the "
+                   "command line, machine and load that made them (docs/quality.md is made so)")
     q.add_argument("--no-lights", action="store_true",
                    help="skip the rows of angular cuts, strong + weak lights and clustering")
     q.add_argument("--accurate-steps", action="store_true",
                    help="also measure accurate with its power fit and its starts on and off")
     q.set_defaults(func=cmd_bench_quality)
 
-    mo = bsub.add_parser("motion", help="how far light k moves when the map changes a little (exposure, noise, turn)",
+    mo = bsub.add_parser("motion", help=BENCHES["motion"],
                          description="Two frames: a map and the map changed a little (unchanged, an exposure "
                                      "change, relative Gaussian noise, a turn by whole pixels about +y); n lights "
                                      "from each with every method; the largest and the 99th-percentile angle "
@@ -77,7 +88,7 @@ def add_parser(sub) -> None:
                     help="correspondence of region lights (median-cut, variance-min): matched (default) or index")
     mo.set_defaults(func=cmd_bench_motion)
 
-    r = bsub.add_parser("render", help="reference renders with Mitsuba 3 (needs envlights[reference])",
+    r = bsub.add_parser("render", help=BENCHES["render"],
                         description="Render a built-in scene (spheres on a plane) under the map and under light "
                                     "sets with Mitsuba 3; print the relative RMS image error over geometry pixels "
                                     "and write the images side by side.")
@@ -107,24 +118,21 @@ def add_parser(sub) -> None:
     add_map_arguments(r)
     r.set_defaults(func=cmd_bench_render)
 
-    v = bsub.add_parser("video", help="light streams on synthetic video: flicker, error, delay, motion, speed, memory",
+    v = bsub.add_parser("video", help=BENCHES["video"],
                         description="Flicker (shadow probes), mean error, delay and light motion of every filter "
                                     "and of per-frame baselines on synthetic sequences made from city.exr; the "
                                     "floors of the default stream (PASS/FAIL); speed on one core; memory over a "
                                     "long stream.")
     v.add_argument("-n", type=_positive_int, default=64, help="lights per frame for the quality table (default 64)")
     v.add_argument("--frames", type=_positive_int, default=240, help="frames a sequence (default 240)")
-    v.add_argument("--sequences", help="comma-separated subset of: static, turn, turn-fisheye, moving-light, lamp, "
-                                       "cross-fade (default all)")
+    v.add_argument("--sequences", help=f"comma-separated subset of: {', '.join(VIDEO_SEQUENCES)} (default all)")
     v.add_argument("--memory-frames", type=int, default=10_000,
                    help="frames of the memory test (default 10000; 0 skips it)")
     v.add_argument("--json", help="also write the results as JSON")
-    v.add_argument("--quiet", action="store_true", help="no progress bar")
     v.set_defaults(func=cmd_bench_video)
 
 
-    bb = bsub.add_parser("batch", help="batch throughput on 1 and 2 local Dask workers against plain processes, "
-                                       "scheduler overhead",
+    bb = bsub.add_parser("batch", help=BENCHES["batch"],
                          description="Time the batch's map task over COUNT maps (made from the shipped maps) in 1, "
                                      "then 2 plain processes (the machine's ceiling, no Dask) and on a local Dask "
                                      "cluster of as many worker processes (127.0.0.1), each after a warm-up; and the "
@@ -138,9 +146,19 @@ def add_parser(sub) -> None:
     bb.add_argument("--json", help="also write the results as JSON")
     bb.set_defaults(func=cmd_bench_batch)
 
+    st = bsub.add_parser("start", help=BENCHES["start"],
+                         description="Time 'python -m envlights --help' and every 'envlights CMD --help', each in a "
+                                     "fresh process, best and median wall time and least CPU time of --repeat runs, "
+                                     "against the 0.3 s floor (for an idle core: the load average is printed beside; "
+                                     "the CPU time is what an idle core would take).")
+    st.add_argument("--repeat", type=bounded_int(1, 1000, "a whole number of runs"), default=5,
+                    help="runs per command (default 5)")
+    st.add_argument("--json", help="also write the rows as JSON")
+    st.set_defaults(func=cmd_bench_start)
+
 
 def _add_run_arguments(p, ns, methods) -> None:
-    """The arguments ``bench quality`` and ``bench motion`` share: maps, -n, --methods, --json, --quiet."""
+    """The arguments ``bench quality`` and ``bench motion`` share: maps, -n, --methods, --json."""
     p.add_argument("maps", nargs="*", help="lat-long maps (default: the maps the repository ships)")
     p.add_argument("-n", type=_ints, default=list(ns), help="numbers of lights, comma-separated (default "
                                                             + ",".join(map(str, ns)) + ")")
@@ -148,7 +166,6 @@ def _add_run_arguments(p, ns, methods) -> None:
                    help="comma-separated methods, each optionally with options NAME:KEY=VALUE[:KEY=VALUE...], "
                         "e.g. median-cut:centroid=image (default: " + ",".join(methods) + ")")
     p.add_argument("--json", help="write all results as JSON")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _distinct_maps(maps) -> None:
@@ -169,10 +186,13 @@ def _distinct_maps(maps) -> None:
 
 
 def cmd_bench_speed(args) -> int:
+    from ..bench import default_maps, format_speed, lights_speed, machine, speed
+    from ..io import OutputPlan, write_json
+
     # checked now, entered only for the write: the big-map rows write their own test maps meanwhile
     plan = OutputPlan({"--json": args.json}, inputs={"--map": args.map or default_maps()[0]})
     rows = speed(args.map, repeat=args.repeat, big=args.big, big_dir=args.big_dir,
-                 progress=lambda line: print(f"envlights bench speed: {line}", file=sys.stderr, flush=True))
+                 progress=None if quiet(args) else lambda line: args.steps.write(f"envlights bench speed: {line}"))
     rows += lights_speed(args.map, repeat=args.repeat)
     print(f"envlights bench speed -- {machine()}, one core (BLAS limited to 1 thread)")
     print(format_speed(rows))
@@ -183,15 +203,29 @@ def cmd_bench_speed(args) -> int:
 
 
 def cmd_bench_quality(args) -> int:
+    from ..bench import (accurate_steps, default_maps, format_accurate_steps, format_accurate_vs_variance_min,
+                         format_lights, format_quality, format_ratios, format_targets, lights_quality, load_average,
+                         plot_quality, quality)
+    from ..io import OutputPlan, write_json
+    from ..render import PLOT_SUFFIXES
+
     if args.plot:
         require_matplotlib("--plot")
     methods = args.methods or list(QUALITY_METHODS)
     maps = args.maps or [str(m) for m in default_maps()]
     check_light_count(max(args.n), use="quality")
-    with OutputPlan({"--json": args.json, "--plot": args.plot}, inputs={m: m for m in maps},
-                    suffixes={"--plot": PLOT_SUFFIXES}):
+    printed = []
+
+    def print(*parts):                  # every table goes to stdout and, with --markdown, to the page
+        text = " ".join(str(p) for p in parts)
+        printed.append(text)
+        builtins.print(text)
+
+    with OutputPlan({"--json": args.json, "--plot": args.plot, "--markdown": args.markdown},
+                    inputs={m: m for m in maps}, suffixes={"--plot": PLOT_SUFFIXES, "--markdown": (".md",)}):
         _distinct_maps(maps)
-        results = quality(maps, args.n, methods, progress=not args.quiet)
+        load_before = load_average()
+        results = quality(maps, args.n, methods, progress=progress_enabled(args))
         print(f"envlights bench quality -- relative RMS error over 1000 normals -- {results['machine']}")
         print(format_quality(results))
         targets = format_targets(results)
@@ -206,26 +240,31 @@ def cmd_bench_quality(args) -> int:
             print(ratios)
         print(format_accurate_vs_variance_min(results))
         if not args.no_lights:
-            results["lights"] = lights_quality(maps, progress=not args.quiet)
+            results["lights"] = lights_quality(maps, progress=progress_enabled(args))
             print(format_lights(results["lights"]))
         if args.accurate_steps:
-            results["accurate_steps"] = accurate_steps(maps, args.n, progress=not args.quiet)
+            results["accurate_steps"] = accurate_steps(maps, args.n, progress=progress_enabled(args))
             print(format_accurate_steps(results["accurate_steps"]))
         if args.json:
             write_json(args.json, results)
         if args.plot:
             plot_quality(results, args.plot)
+        if args.markdown:
+            write_markdown(args, printed, load_before, load_average())
     return 0
 
 
 def cmd_bench_motion(args) -> int:
+    from ..bench import default_maps, format_motion, motion
+    from ..io import OutputPlan, write_json
+
     methods = args.methods or list(MOTION_METHODS)
     maps = args.maps or [str(m) for m in default_maps()]
     check_light_count(max(args.n), use="quality")
     with OutputPlan({"--json": args.json}, inputs={m: m for m in maps}):
         _distinct_maps(maps)
         results = motion(maps, args.n, methods, width=args.width, exposure=args.exposure, noise=args.noise,
-                         turn=args.turn, seed=args.seed, order=args.order, progress=not args.quiet)
+                         turn=args.turn, seed=args.seed, order=args.order, progress=progress_enabled(args))
         print(f"envlights bench motion -- angle light k moves between a map and the map changed a little, "
               f"{results['width']}x{results['width'] // 2} lat-long (turn {args.turn} px = "
               f"{results['turn_degrees']:.3g} degrees; noise seed {args.seed}) -- {results['machine']}")
@@ -236,14 +275,23 @@ def cmd_bench_motion(args) -> int:
 
 
 def cmd_bench_render(args) -> int:
+    from ..bench import default_maps
+    from ..io import OutputPlan
+    from ..lights import generate_lights
+    from ..render import SHEET_SUFFIXES, bench_render
+
     if args.renderer == "gl":
         return cmd_bench_render_gl(args)
     check_map_options(args)
     check_light_count(args.n, use="render")
     path = args.map or str(default_maps()[0])
     with OutputPlan({"-o": args.output}, inputs={"the map": path}, suffixes={"-o": SHEET_SUFFIXES}):
+        args.steps.plan("read the map", "make the lights", "render with Mitsuba")
+        args.steps.step("read the map")
         envmap = load_map(args, path)
+        args.steps.step("make the lights")
         sets = {m: generate_lights(envmap, args.n, method=m) for m in args.methods}
+        args.steps.step("render with Mitsuba")
         errors = bench_render(envmap, sets, out_png=args.output, **({} if args.spp is None else {"spp": args.spp}))
     print(f"envlights bench render -- {envmap.name}, n = {args.n}, relative RMS image error over geometry pixels")
     print("| method | error |\n|---|---|")
@@ -254,106 +302,9 @@ def cmd_bench_render(args) -> int:
     return 0
 
 
-def _gl_sizes(text: str):
-    """``WxH[,WxH...]``: one or more image sizes (:func:`_size` each)."""
-    return tuple(_size(part) for part in text.split(","))
-
-
-def _gl_counts(text: str):
-    try:
-        counts = tuple(tuple(int(v) for v in part.split(":")) for part in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected STRONG:WEAK[,...], got '{text}'") from None
-    if not counts or any(len(c) != 2 or c[0] < 1 or c[1] < 0 for c in counts):
-        raise argparse.ArgumentTypeError(f"expected STRONG:WEAK[,...] (strong >= 1, weak >= 0), got '{text}'")
-    return counts
-
-
-def _gl_cut_counts(text: str):
-    if text.strip().lower() == "none":
-        return ()
-    try:
-        counts = tuple(int(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected STRONG[,...] or none, got '{text}'") from None
-    if any(c < 0 for c in counts):
-        raise argparse.ArgumentTypeError(f"expected non-negative strong counts, got '{text}'")
-    return counts
-
-
-def cmd_bench_render_gl(args) -> int:
-    """``bench render --renderer gl``: speed rows and the accuracy table of the real-time renderer."""
-    from ..render.gl import gl_info
-
-    check_writable(args.json)
-    parts = {p.strip() for p in args.gl_parts.split(",")}
-    if not parts or not parts <= {"speed", "accuracy"}:
-        raise EnvlightsError(f"--gl-parts '{args.gl_parts}': expected speed, accuracy or speed,accuracy")
-    check_map_options(args)
-    path = args.map or str(default_maps()[0])
-    envmap = load_map(args, path)
-    info = gl_info()
-    print(f"envlights bench render --renderer gl -- {envmap.name} -- GL_RENDERER {info['GL_RENDERER']} "
-          f"({info['GL_VERSION']}) -- {machine()} -- load average {load_average()}")
-    out = {"map": envmap.name, "gl": info, "machine": machine()}
-    if "speed" in parts:
-        sizes = args.gl_sizes or SPEED_SIZES
-        rows = gl_speed(envmap, frames=args.frames, sizes=sizes, counts=args.gl_counts or SPEED_COUNTS,
-                        upper=args.gl_upper)
-        if args.gl_cuts:
-            rows += gl_cuts_speed(envmap, sizes=((320, 240),) if args.gl_sizes is None else sizes[:1],
-                                  strong_counts=args.gl_cuts, frames=args.frames)
-        out["speed"] = rows
-        print("\nspeed: 'spheres' scene, progressive lights (strong + weak: lights.strong_weak), 128^2 shadow maps, "
-              "median ms a frame "
-              f"({rows[0]['occluder_triangles']} occluder triangles"
-              + ("; lights from the map's upper hemisphere" if args.gl_upper else "") + "; strong (with maps): "
-              "lights below the horizon are dropped under the floor"
-              + ("; cuts rows: envlights.lights.angular_cuts defaults (unshadowed alone; beside strong lights of the "
-                 "map's concentrated part, each sharing its nearest strong light's shadow)" if args.gl_cuts else "")
-              + ")")
-        print(format_gl_speed(rows))
-        from ..render.gl import is_software
-
-        for line in gl_floors(rows, software=is_software()):
-            print(line)
-        if args.gl_sizes is not None or args.gl_counts is not None:
-            print(f"load average after: {load_average()}")
-            if args.json:
-                write_json(args.json, out)
-            return 0                 # a custom configuration: no brute-force comparison
-        base = gl_baseline(envmap)
-        out["baseline"] = base
-        one, ours = base["one pass per light"], base["envlights"]
-        print(f"216 lights at 320x240, timed alternately: one pass per light (a brute-force loop: these shaders, "
-              f"passes of one light) "
-              f"{one['frame_ms']:.0f} ms ({one['cpu_ms']:.0f} ms CPU), envlights {ours['frame_ms']:.0f} ms "
-              f"({ours['cpu_ms']:.0f} ms CPU): {base['speedup']:.2f} x faster ({base['speedup_cpu']:.2f} x in CPU "
-              f"time; the 5 frames/s floor is 2.3 x the issue's 460 ms brute-force figure)")
-        print(f"load average after: {load_average()}")
-    if "accuracy" in parts:
-        methods = tuple(args.methods) if args.methods else ("progressive",)
-        acc = gl_accuracy(envmap, methods=methods, **({} if args.spp is None else {"spp": args.spp}))
-        out["accuracy"] = {k: v for k, v in acc.items() if k != "images"}
-        print(f"\naccuracy: relative RMS error over {acc['mask_pixels']} geometry pixels against Mitsuba's render "
-              f"of the map ({acc['reference_seconds']:.0f} s); GL at 4 x 4 samples a pixel, 256^2 shadow maps")
-        print(format_gl_accuracy(acc))
-        for method, e in acc["errors"].items():
-            if 216 in e:
-                print(f"216 lights, {method}: {e[216]:.4f} (floor 0.05): {'PASS' if e[216] <= 0.05 else 'FAIL'}")
-        b = acc["background"]
-        for method, e in acc["renderer_errors"].items():
-            print(f"216 {method} lights, the GL render against Mitsuba rendering the same lights (the renderer's own "
-                  f"error): {e:.4f}")
-        print(f"background: {b['equal']} of {b['checked']} pixels checked (of {b['pixels']}; the rest lie within "
-              f"1e-2 texel of a texel edge) equal the map's texel in their direction")
-    if args.json:
-        write_json(args.json, out)
-    return 0
-
-
 def cmd_bench_video(args) -> int:
     from ..bench._video import SEQUENCES, format_floors, format_speed, format_table, video_bench
+    from ..io import OutputPlan, write_json
 
     seqs = None
     if args.sequences:
@@ -364,7 +315,7 @@ def cmd_bench_video(args) -> int:
     if args.memory_frames < 0:
         raise EnvlightsError(f"--memory-frames {args.memory_frames}: must be >= 0")
     with OutputPlan({"--json": args.json}):
-        res = video_bench(args.n, args.frames, seqs, args.memory_frames, progress=not args.quiet)
+        res = video_bench(args.n, args.frames, seqs, args.memory_frames, progress=progress_enabled(args))
         print(f"envlights bench video -- n = {args.n}, {args.frames} frames a sequence (22 fps), default stream "
               f"'{res['default_method']}' with filter '{res['default_filter']}' -- {res['machine']}")
         print(format_table(res["table"]))
@@ -379,13 +330,41 @@ def cmd_bench_video(args) -> int:
 
 def cmd_bench_batch(args) -> int:
     from ..bench import batch_throughput, format_batch
+    from ..io import OutputPlan, write_json
 
     plan = OutputPlan({"--json": args.json})      # checked now; entered for the write (the bench writes its maps)
-    result = batch_throughput(args.maps, args.n, tuple(args.workers), args.method, args.width, progress=True)
+    result = batch_throughput(args.maps, args.n, tuple(args.workers), args.method, args.width,
+                              progress=not quiet(args))
     print(f"envlights bench batch -- {args.maps} maps of {args.width} x {args.width // 2}, n = {args.n} "
           f"({args.method}), LocalCluster on 127.0.0.1, one thread a worker -- {result['machine']}")
     print(format_batch(result))                   # with the floors: against the plain processes' ceiling, and 1.6 x
     with plan:
         if args.json:
             write_json(args.json, result)
+    return 0
+
+
+def cmd_bench_start(args) -> int:
+    from ..bench import load_average, machine
+    from ..io import OutputPlan, write_json
+    from . import build_parser
+    from ._bench_pages import format_start, start_commands, start_times
+
+    with OutputPlan({"--json": args.json}):
+        commands = start_commands(build_parser())
+        before = load_average()
+        bar = frames_bar(args, len(commands), unit="command", desc="envlights bench start")
+        rows = start_times(commands, repeat=args.repeat, progress=None if bar is None else bar.update)
+        if bar is not None:
+            bar.close()
+        after = load_average()
+        print(f"envlights bench start -- python -m envlights ... in a fresh process, best of {args.repeat} -- "
+              f"{machine()} -- load average {before} before, {after} after")
+        print(format_start(rows))
+        for key, what in (("ok", "wall time"), ("ok_cpu", "CPU time")):
+            failed = [r["command"] for r in rows if not r[key]]
+            print(f"floor {rows[0]['floor_s']:.1f} s, {what}: " + ("PASS (every command)" if not failed else
+                                                                   f"FAIL ({len(failed)} of {len(rows)} over it)"))
+        if args.json:
+            write_json(args.json, {"machine": machine(), "load_before": before, "load_after": after, "rows": rows})
     return 0
