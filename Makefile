@@ -7,14 +7,14 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 OUT    ?= out
 
-.PHONY: all setup gl demo test bench clean bluenoise fuzz node-tools bpy
+.PHONY: all setup gl browser demo test bench clean bluenoise fuzz node-tools bpy
 all: test
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "envlights needs Python >= 3.11, found " + sys.version.split()[0])'
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[test,plot,reference,video,export,gl]" || { echo "warning: the Mitsuba extra (envlights[reference]) did not install: the reference-render tests fail where CI is set and are skipped otherwise"; $(PY) -m pip install -q -e ".[test,plot,video,export,gl]"; }
+	$(PY) -m pip install -q -e ".[test,plot,reference,video,export,gl,serve]" || { echo "warning: the Mitsuba extra (envlights[reference]) did not install: the reference-render tests fail where CI is set and are skipped otherwise"; $(PY) -m pip install -q -e ".[test,plot,video,export,gl,serve]"; }
 	touch $(STAMP)
 
 # System OpenGL/EGL libraries for headless rendering (Mesa llvmpipe), where missing and possible (root + apt).
@@ -25,7 +25,16 @@ gl:
 	  || echo "warning: could not install libegl1/libgl1-mesa-dri (headless GL): the renderer's tests (tests/test_gl.py) will fail"; \
 	else echo "note: headless GL libraries (libegl1, libgl1-mesa-dri) missing and not installable here"; fi
 
-setup: $(STAMP) gl
+# Headless Chromium for the page tests of 'envlights serve' (driven by Playwright for Python through its
+# executable_path; Playwright's own browser download is not used), from Debian where missing and possible.
+browser:
+	@if command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	  (apt-get install -y -q chromium >/dev/null 2>&1 || (apt-get update -q >/dev/null 2>&1 && apt-get install -y -q chromium >/dev/null 2>&1)) \
+	  || echo "warning: could not install chromium (apt-get install chromium): the page tests (tests/test_serve_page.py) will fail"; \
+	else echo "warning: chromium missing and not installable here (apt-get install chromium): the page tests will fail"; fi
+
+setup: $(STAMP) gl browser
 
 # The consumers the export tests read files back with. node's Khronos glTF validator and three.js, pinned, into
 # .node/ (git-ignored); node and npm from apt where missing and possible. Without them the tests FAIL saying so.

@@ -13,7 +13,7 @@ import sys
 
 from ..errors import EnvlightsError, EnvlightsWarning
 from ..io._signals import closing, install_handlers, is_program, remove_temporaries, restore_handlers
-from . import batch, bench, calibrate, cuts, export, render, sample, video, view
+from . import batch, bench, calibrate, cuts, export, render, sample, serve, video, view
 from ._common import EPILOG
 
 
@@ -34,7 +34,7 @@ def _interrupted(exc: KeyboardInterrupt) -> int:
 
 
 #: The sub-command modules, in the order ``envlights --help`` lists them.
-COMMANDS = (sample, cuts, video, calibrate, export, batch, bench, render, view)
+COMMANDS = (sample, cuts, video, calibrate, export, batch, bench, render, view, serve)
 
 
 class ArgumentParser(argparse.ArgumentParser):

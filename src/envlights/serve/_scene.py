@@ -1,0 +1,72 @@
+"""The scene the page draws, as one binary file (``GET /scene.bin``).
+
+Layout: ``uint32`` length of a JSON header (padded with spaces to a multiple of 4 bytes), the header, then the
+arrays the header lists, each at its byte ``offset`` (little-endian float32 or uint32). Per object: ``vertices``
+and ``normals`` ``(v, 3)`` float32, ``faces`` ``(f, 3)`` uint32, and for a shadow caster its shadow mesh (the
+decimated proxy where there is one, as the native renderer draws into its maps) ``shadow_vertices`` and
+``shadow_faces``. The header also carries the camera (CONVENTIONS.md: horizontal field of view), the sphere the
+shadow maps are fitted to (:func:`envlights.render.gl.scene_bounds`, computed by the caller), the shadow-map
+size, and whether the scene has a ground plane (lights below the horizon are then dropped, as the native renderer
+does).
+"""
+from __future__ import annotations
+
+import json
+import struct
+
+import numpy as np
+
+
+def _is_floor(o, low: float) -> bool:
+    return (not o.bounded and bool(np.all(o.normals[:, 1] > 0.999))
+            and float(o.vertices[:, 1].max()) <= low + 1e-6)
+
+
+def scene_payload(objects, camera: dict, bounds, shadow_size: int = 256, extra: dict | None = None) -> bytes:
+    """The ``/scene.bin`` bytes of ``objects`` (:class:`envlights.render.gl.SceneObject` or alike).
+
+    Parameters
+    ----------
+    objects : list
+        Objects with ``vertices``, ``normals``, ``faces``, ``albedo``, ``bounded``, ``casts_shadows``,
+        ``shadow_mesh()``.
+    camera : dict
+        ``origin``, ``target``, ``up``, ``fov`` (horizontal, degrees), ``width``, ``height``.
+    bounds : (centre, radius)
+        The bounded shadow casters' sphere (world units).
+    shadow_size : int
+        Texels per shadow-map side.
+    """
+    blobs, offset = [], 0
+
+    def add(array, dtype) -> dict:
+        nonlocal offset
+        a = np.ascontiguousarray(array, dtype=dtype)
+        entry = {"offset": offset, "count": int(a.size)}
+        blobs.append(a.tobytes())
+        offset += a.nbytes
+        return entry
+
+    low = min((float(o.vertices[:, 1].min()) for o in objects if o.bounded), default=np.inf)
+    items = []
+    for o in objects:
+        item = {"name": o.name, "albedo": [float(a) for a in o.albedo], "bounded": bool(o.bounded),
+                "casts": bool(o.casts_shadows and o.bounded), "floor": _is_floor(o, low),
+                "vertices": add(o.vertices, "<f4"), "normals": add(o.normals, "<f4"), "faces": add(o.faces, "<u4")}
+        if item["casts"]:
+            sv, sf = o.shadow_mesh()
+            item["shadow_vertices"], item["shadow_faces"] = add(sv, "<f4"), add(sf, "<u4")
+        items.append(item)
+    centre, radius = bounds
+    header = {"objects": items, "camera": camera, "bounds": {"centre": [float(c) for c in centre],
+                                                           "radius": float(radius)},
+              "shadow_size": int(shadow_size), "ground": any(i["floor"] for i in items), **(extra or {})}
+    text = json.dumps(header).encode()
+    text += b" " * (-len(text) % 4)
+    return struct.pack("<I", len(text)) + text + b"".join(blobs)
+
+
+def read_scene_header(data: bytes) -> dict:
+    """The JSON header of a ``/scene.bin`` (tests)."""
+    (n,) = struct.unpack_from("<I", data)
+    return json.loads(data[4:4 + n])

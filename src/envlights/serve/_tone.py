@@ -1,0 +1,51 @@
+"""The tone map and exposure of ``envlights render``'s pictures, as the page applies them.
+
+- exposure: a scale ``2 ** EV`` with, by default, ``EV = log2(0.18 / Y_med)``: ``Y_med`` the solid-angle-weighted
+  median luminance (Rec. 709) of the frame's map, so that the map's median radiance lands on 18 % grey;
+- the curve: the ACES filmic fit of Narkowicz (2015), ``f(x) = x (2.51 x + 0.03) / (x (2.43 x + 0.59) + 0.14)``
+  clamped to [0, 1], then the sRGB OETF (IEC 61966-2-1).
+
+The page's GLSL (``static/app.js``, ``TONEMAP``) is the same formula; :func:`tonemap_aces` is what the server
+applies to the plate it sends as JPEG. Local to the server until the colour module carries the same
+(``default_exposure`` and the ACES curve in :mod:`envlights.colour`).
+
+References
+----------
+.. [1] K. Narkowicz, "ACES Filmic Tone Mapping Curve", 2015 (blog post; the fit of the ACES reference rendering
+   transform + output device transform used by real-time engines).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..colour import srgb_encode
+
+
+def weighted_median(values, weights) -> float:
+    """The weighted median of ``values`` (the value where the cumulative weight reaches half); 0 for no weight."""
+    v = np.asarray(values, np.float64).ravel()
+    w = np.asarray(weights, np.float64).ravel()
+    total = float(w.sum())
+    if not total > 0:
+        return 0.0
+    order = np.argsort(v, kind="stable")
+    k = int(np.searchsorted(np.cumsum(w[order]), 0.5 * total))
+    return float(v[order[min(k, len(v) - 1)]])
+
+
+def default_ev(envmap) -> float:
+    """``log2(0.18 / Y_med)`` of a map (EV 0 where the median luminance is 0: a black map)."""
+    y_med = weighted_median(envmap.luminance, envmap.solid_angles)
+    return float(np.log2(0.18 / y_med)) if y_med > 0 and np.isfinite(y_med) else 0.0
+
+
+def aces(x) -> np.ndarray:
+    """Narkowicz's ACES fit on linear values, clamped to [0, 1]."""
+    x = np.maximum(np.asarray(x, np.float64), 0.0)
+    return np.clip(x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14), 0.0, 1.0)
+
+
+def tonemap_aces(rgb, ev: float) -> np.ndarray:
+    """Linear RGB to display sRGB in [0, 1]: scale ``2 ** ev``, ACES fit, sRGB OETF."""
+    return srgb_encode(aces(np.asarray(rgb, np.float64) * 2.0 ** float(ev)))
+

@@ -1,0 +1,666 @@
+// envlights serve: the page. WebGL2 through three.js (shipped beside this file, no CDN).
+//
+// Per frame (a binary WebSocket message, see envlights/serve/_protocol.py):
+//  1. shadow atlas: one orthographic depth map per strong light, tile k of a cols x rows atlas (as the native
+//     renderer, envlights/render/gl/_shadows.py), redrawn only for the lights that moved;
+//  2. weak table: the weak lights' irradiance sum_j max(0, n.d_j) rgb_j over the octahedral square of normals
+//     (res^2 texels + a one-texel border), one pass over the lights, looked up bilinearly per pixel;
+//  3. shading: every object with one ShaderMaterial, a loop over the strong lights (hardware PCF lookup of the
+//     atlas, slope-scaled bias) plus the weak table, into a linear float target (alpha: 1 object, 0 background);
+//  4. output: the linear radiance times 2^EV, the ACES fit (Narkowicz 2015) clamped, the sRGB OETF -- the tone
+//     map of `envlights render` -- over the frame's plate (sent already tone-mapped as JPEG).
+import * as THREE from './three.module.js';
+
+const PI = Math.PI;
+const TOLERANCE = 0.05;            // a light that turned by less than TOLERANCE / tile rad keeps its map
+const BIAS = [1.0, 1.0];           // slope-scaled shadow bias (constant, slope) in texels, as the native default
+const MARGIN = 2;                  // texels of margin in each tile
+const WEAK_RES = 32;               // texels per side of the weak table
+
+const OCT = `
+vec2 signnz(vec2 v) { return vec2(v.x >= 0.0 ? 1.0 : -1.0, v.y >= 0.0 ? 1.0 : -1.0); }
+vec2 oct_encode(vec3 d) {
+    d /= (abs(d.x) + abs(d.y) + abs(d.z));
+    vec2 p = d.xz;
+    if (d.y < 0.0) p = (1.0 - abs(p.yx)) * signnz(p);
+    return p * 0.5 + 0.5;
+}
+vec3 oct_decode(vec2 uv) {
+    vec2 p = uv * 2.0 - 1.0;
+    vec3 d = vec3(p.x, 1.0 - abs(p.x) - abs(p.y), p.y);
+    if (d.y < 0.0) d.xz = (1.0 - abs(d.zx)) * signnz(d.xz);
+    return normalize(d);
+}`;
+
+const TONEMAP = `
+vec3 aces(vec3 x) {
+    x = max(x, 0.0);
+    return clamp(x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14), 0.0, 1.0);
+}
+vec3 srgb(vec3 x) {
+    x = clamp(x, 0.0, 1.0);
+    return mix(12.92 * x, 1.055 * pow(x, vec3(1.0 / 2.4)) - 0.055, step(vec3(0.0031308), x));
+}`;
+
+const SHADOW_VS = `
+uniform vec4 row0, row1, row2;
+void main() {
+    vec4 p = vec4(position, 1.0);
+    vec3 a = vec3(dot(row0, p), dot(row1, p), dot(row2, p));
+    gl_Position = vec4(a.xy * 2.0 - 1.0, a.z * 2.0 - 1.0, 1.0);
+}`;
+
+const QUAD_VS = `
+void main() { gl_Position = vec4(position.xy, 0.0, 1.0); }`;
+
+const LIT_VS = `
+out vec3 vPos;
+out vec3 vNormal;
+void main() {
+    vPos = position;
+    vNormal = normal;
+    gl_Position = projectionMatrix * viewMatrix * vec4(position, 1.0);
+}`;
+
+// One light's code, repeated with constant indices (%K%): the loop unrolled, so that each light's data are
+// uniform loads of constant address (a software rasteriser -- SwiftShader, llvmpipe -- otherwise gathers them per
+// pixel), and branch-free (it runs both sides of a branch anyway).
+const LIGHT_BODY = `
+    r3 = L[5 * %K% + 3];
+    c = dot(n, r3.xyz);
+    a = vec3(dot(L[5 * %K%], p), dot(L[5 * %K% + 1], p), dot(L[5 * %K% + 2], p));
+    tan_theta = min(sqrt(max(1.0 - c * c, 0.0)) / max(c, 1e-4), 10.0);
+    vis = texture(atlas, vec3((vec2(r3.w, L[5 * %K% + 4].w) + clamp(a.xy, 0.0, 1.0)) / grid,
+                              min(a.z - (bias.x + bias.y * tan_theta) / tileSize, 1.0)));
+    vis = (a.x == clamp(a.x, 0.0, 1.0) && a.y == clamp(a.y, 0.0, 1.0)) ? vis : 1.0;
+    diffuse += (max(c, 0.0) * vis) * L[5 * %K% + 4].rgb;
+`;
+
+// The looped form: skips the lights behind the surface (a branch every pixel of a SIMD group agrees on, on the
+// ground, where the normal is the same).
+const LIGHT_LOOP = `
+    for (int k = 0; k < nStrong; ++k) {
+        r3 = L[5 * k + 3];
+        c = dot(n, r3.xyz);
+        if (c <= 0.0) continue;
+        a = vec3(dot(L[5 * k], p), dot(L[5 * k + 1], p), dot(L[5 * k + 2], p));
+        vis = 1.0;
+        if (a.x >= 0.0 && a.x <= 1.0 && a.y >= 0.0 && a.y <= 1.0) {
+            tan_theta = min(sqrt(max(1.0 - c * c, 0.0)) / max(c, 1e-4), 10.0);
+            vis = texture(atlas, vec3((vec2(r3.w, L[5 * k + 4].w) + a.xy) / grid,
+                                      min(a.z - (bias.x + bias.y * tan_theta) / tileSize, 1.0)));
+        }
+        diffuse += (c * vis) * L[5 * k + 4].rgb;
+    }
+`;
+
+function litShader(nmax, unroll) {
+    let body = LIGHT_LOOP;
+    if (unroll) {
+        body = '';
+        for (let k = 0; k < nmax; ++k) body += LIGHT_BODY.replaceAll('%K%', String(k));
+    }
+    return `
+precision highp float;
+precision highp sampler2DShadow;
+#define NMAX ${Math.max(nmax, 1)}
+uniform sampler2DShadow atlas;
+uniform vec4 L[5 * NMAX];            // strong light k: rows 5k..5k+4 (envlights/render/gl/_shadows.py light_rows)
+uniform int nStrong;
+uniform vec2 grid;
+uniform vec2 bias;
+uniform float tileSize;
+uniform sampler2D weakTable;
+uniform float weakRes;
+uniform int hasWeak;
+uniform vec3 albedo;
+uniform vec3 eye;
+in vec3 vPos;
+in vec3 vNormal;
+out vec4 colour;
+` + OCT + `
+void main() {
+    vec3 n = normalize(vNormal);
+    if (dot(n, eye - vPos) < 0.0) n = -n;
+    vec4 p = vec4(vPos, 1.0);
+    vec3 diffuse = vec3(0.0);
+    vec4 r3;
+    vec3 a;
+    float c, vis, tan_theta;
+` + body + `
+    vec3 radiance = albedo * (1.0 / 3.14159265358979) * diffuse;
+    if (hasWeak == 1) {
+        vec2 uv = (oct_encode(n) * weakRes + 1.0) / (weakRes + 2.0);
+        radiance += albedo * (1.0 / 3.14159265358979) * textureLod(weakTable, uv, 0.0).rgb;
+    }
+    colour = vec4(radiance, 1.0);
+}`;
+}
+
+const OUT_FS = `
+precision highp float;
+uniform highp sampler2D hdr;
+uniform sampler2D plate;
+uniform int hasPlate;
+uniform float exposure;
+uniform vec3 camRight, camUp, camForward;
+uniform vec2 tanHalf;
+uniform vec2 size;
+out vec4 colour;
+` + TONEMAP + `
+void main() {
+    vec4 c = texelFetch(hdr, ivec2(gl_FragCoord.xy), 0);
+    if (c.a > 0.0) { colour = vec4(srgb(aces(c.rgb * exposure)), 1.0); return; }
+    vec2 ndc = 2.0 * gl_FragCoord.xy / size - 1.0;
+    vec3 d = normalize(camForward + ndc.x * tanHalf.x * camRight + ndc.y * tanHalf.y * camUp);
+    float u = atan(d.x, -d.z) / (2.0 * 3.14159265358979);
+    u = u - floor(u);
+    float v = acos(clamp(d.y, -1.0, 1.0)) / 3.14159265358979;
+    colour = hasPlate == 1 ? vec4(texture(plate, vec2(u, v)).rgb, 1.0) : vec4(0.0, 0.0, 0.0, 1.0);
+}`;
+
+const $ = (id) => document.getElementById(id);
+
+function parseScene(buf) {
+    const n = new DataView(buf).getUint32(0, true);
+    const header = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, n)));
+    const base = 4 + n;
+    const f32 = (e) => new Float32Array(buf.slice(base + e.offset, base + e.offset + 4 * e.count));
+    const u32 = (e) => new Uint32Array(buf.slice(base + e.offset, base + e.offset + 4 * e.count));
+    for (const o of header.objects) {
+        o.vertexData = f32(o.vertices); o.normalData = f32(o.normals); o.faceData = u32(o.faces);
+        if (o.casts) { o.shadowVertexData = f32(o.shadow_vertices); o.shadowFaceData = u32(o.shadow_faces); }
+    }
+    return header;
+}
+
+function decodeFrame(buf) {
+    const v = new DataView(buf);
+    const magic = String.fromCharCode(v.getUint8(0), v.getUint8(1), v.getUint8(2), v.getUint8(3));
+    if (magic !== 'ENVL' || v.getUint16(4, true) !== 1) return null;
+    const n = v.getUint32(24, true);
+    const floats = new Float32Array(buf, 44, 7 * n);
+    const plateBytes = v.getUint32(36, true);
+    return {
+        flags: v.getUint16(6, true), frame: v.getUint32(8, true), captureTime: v.getFloat64(12, true),
+        ev: v.getFloat32(20, true), n, nStrong: v.getUint32(28, true), fps: v.getFloat32(32, true),
+        directions: floats.subarray(0, 3 * n), rgb: floats.subarray(3 * n, 6 * n), strong: floats.subarray(6 * n),
+        plate: plateBytes ? new Blob([new Uint8Array(buf, 44 + 28 * n, plateBytes)], {type: 'image/jpeg'}) : null,
+    };
+}
+
+function geometry(vertices, normals, faces) {
+    const g = new THREE.BufferGeometry();
+    g.setAttribute('position', new THREE.BufferAttribute(vertices, 3));
+    if (normals) g.setAttribute('normal', new THREE.BufferAttribute(normals, 3));
+    g.setIndex(new THREE.BufferAttribute(faces, 1));
+    return g;
+}
+
+function quadScene(material) {
+    const g = new THREE.BufferGeometry();
+    g.setAttribute('position', new THREE.BufferAttribute(new Float32Array([-1, -1, 0, 3, -1, 0, -1, 3, 0]), 3));
+    const mesh = new THREE.Mesh(g, material);
+    mesh.frustumCulled = false;
+    const s = new THREE.Scene();
+    s.add(mesh);
+    return s;
+}
+
+function octDecode(u, v) {
+    const px = u * 2 - 1, pz = v * 2 - 1;
+    let x = px, y = 1 - Math.abs(px) - Math.abs(pz), z = pz;
+    if (y < 0) { x = (1 - Math.abs(pz)) * (px >= 0 ? 1 : -1); z = (1 - Math.abs(px)) * (pz >= 0 ? 1 : -1); }
+    const l = Math.hypot(x, y, z);
+    return [x / l, y / l, z / l];
+}
+
+function texelDirections(res) {
+    // texel centres of a res x res octahedral table with a one-texel border, row = v (as the native table)
+    const out = new Float32Array(3 * (res + 2) * (res + 2));
+    for (let i = 0; i < res + 2; ++i)
+        for (let j = 0; j < res + 2; ++j)
+            out.set(octDecode((j - 0.5) / res, (i - 0.5) / res), 3 * (i * (res + 2) + j));
+    return out;
+}
+
+function lightBasis(d) {
+    const helper = Math.abs(d[1]) < 0.9 ? [0, 1, 0] : [1, 0, 0];
+    const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+    let u = cross(helper, d);
+    const l = Math.hypot(u[0], u[1], u[2]);
+    u = u.map((x) => x / l);
+    return [u, cross(d, u)];
+}
+
+class Page {
+    constructor(scene, canvas) {
+        this.scene = scene;
+        const q = new URLSearchParams(location.search);
+        const size = (q.get('size') || '').match(/^(\d+)x(\d+)$/);
+        this.width = size ? +size[1] : scene.camera.width;
+        this.height = size ? +size[2] : scene.camera.height;
+        this.tile = +(q.get('shadow') || scene.shadow_size);
+        this.unroll = q.get('unroll') === '1';
+        canvas.width = this.width; canvas.height = this.height;
+        const r = this.renderer = new THREE.WebGLRenderer({canvas, antialias: false, preserveDrawingBuffer: true,
+                                                            alpha: false, powerPreference: 'high-performance'});
+        r.setPixelRatio(1);
+        r.setSize(this.width, this.height, false);
+        r.autoClear = false;
+        r.outputColorSpace = THREE.LinearSRGBColorSpace;
+        this.floatLinear = r.extensions.has('OES_texture_float_linear');
+        this.hdr = new THREE.WebGLRenderTarget(this.width, this.height, {type: THREE.FloatType,
+            minFilter: THREE.NearestFilter, magFilter: THREE.NearestFilter, depthBuffer: true});
+        this.weakTexels = texelDirections(WEAK_RES);
+        this.weakTable = new Float32Array(4 * (WEAK_RES + 2) * (WEAK_RES + 2));
+        this.weakTexture = new THREE.DataTexture(this.weakTable, WEAK_RES + 2, WEAK_RES + 2, THREE.RGBAFormat,
+                                                 THREE.FloatType);
+        this.weakTexture.minFilter = this.weakTexture.magFilter =
+            this.floatLinear ? THREE.LinearFilter : THREE.NearestFilter;
+        this.atlas = null;
+        this.cols = this.rows = 0;
+        this.mapDirs = [];                // per tile: the direction its map was drawn for
+        this.rowsData = new Float32Array(20 * 8);
+        this.nmax = 8;
+        this.nWeak = 0;
+        this.camera = new THREE.PerspectiveCamera(50, this.width / this.height, 0.1, 1000);
+        this.orbit = null;
+        this.setCamera(scene.camera.origin, scene.camera.target, scene.camera.fov);
+        this.shadowMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: SHADOW_VS,
+            fragmentShader: 'out vec4 c; void main() { c = vec4(1.0); }',
+            uniforms: {row0: {value: new THREE.Vector4()}, row1: {value: new THREE.Vector4()},
+                       row2: {value: new THREE.Vector4()}}, side: THREE.DoubleSide});
+        this.casters = new THREE.Scene();
+        this.objects = new THREE.Scene();
+        this.litMaterials = [];
+        for (const o of scene.objects) {
+            const uniforms = {atlas: {value: null}, L: {value: this.rowsData},
+                grid: {value: new THREE.Vector2(1, 1)}, bias: {value: new THREE.Vector2(...BIAS)},
+                tileSize: {value: this.tile}, weakTable: {value: this.weakTexture},
+                weakRes: {value: WEAK_RES}, hasWeak: {value: 0}, albedo: {value: new THREE.Vector3(...o.albedo)},
+                eye: {value: new THREE.Vector3()}, nStrong: {value: 0}};
+            const m = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: LIT_VS,
+                fragmentShader: litShader(this.nmax, this.unroll), uniforms, side: THREE.DoubleSide});
+            this.litMaterials.push(m);
+            const mesh = new THREE.Mesh(geometry(o.vertexData, o.normalData, o.faceData), m);
+            mesh.frustumCulled = false;
+            mesh.renderOrder = o.bounded ? 0 : 1;
+            this.objects.add(mesh);
+            if (o.casts) {
+                const c = new THREE.Mesh(geometry(o.shadowVertexData, null, o.shadowFaceData), this.shadowMaterial);
+                c.frustumCulled = false;
+                this.casters.add(c);
+            }
+        }
+        this.dummy = new THREE.OrthographicCamera();
+        this.outMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: QUAD_VS,
+            fragmentShader: OUT_FS, depthTest: false, depthWrite: false, uniforms: {
+                hdr: {value: this.hdr.texture}, plate: {value: null}, hasPlate: {value: 0}, exposure: {value: 1},
+                camRight: {value: new THREE.Vector3()}, camUp: {value: new THREE.Vector3()},
+                camForward: {value: new THREE.Vector3()}, tanHalf: {value: new THREE.Vector2()},
+                size: {value: new THREE.Vector2(this.width, this.height)}}});
+        this.outScene = quadScene(this.outMaterial);
+        this.plateTexture = null;
+        this.frame = null;
+        this.shadowMapsDrawn = 0;
+    }
+
+    setCamera(origin, target, fov) {
+        // CONVENTIONS.md camera: horizontal field of view; near and far as the native renderer fits them
+        const c = this.camera;
+        c.fov = 2 * Math.atan(Math.tan(fov * PI / 360) * this.height / this.width) * 180 / PI;
+        c.position.set(...origin);
+        c.up.set(0, 1, 0);
+        c.lookAt(new THREE.Vector3(...target));
+        let far = 0;
+        for (const o of this.scene.objects) {
+            const v = o.vertexData;
+            for (let i = 0; i < v.length; i += 3)
+                far = Math.max(far, Math.hypot(v[i] - origin[0], v[i + 1] - origin[1], v[i + 2] - origin[2]));
+        }
+        far = far * 1.01 + 1e-3;
+        const b = this.scene.bounds;
+        const dc = Math.hypot(b.centre[0] - origin[0], b.centre[1] - origin[1], b.centre[2] - origin[2]);
+        c.near = Math.max(dc - b.radius, far * 1e-5) * 0.5;
+        c.far = far;
+        c.updateProjectionMatrix();
+        c.updateMatrixWorld();
+        this.hfov = fov;
+        this.origin = origin.slice();
+        this.target = target.slice();
+    }
+
+    setLights(f) {
+        // strong lights (below the horizon dropped where a ground hides them, as the native renderer does)
+        const ground = this.scene.ground;
+        const strong = [], weak = [];
+        for (let k = 0; k < f.n; ++k) {
+            const d = [f.directions[3 * k], f.directions[3 * k + 1], f.directions[3 * k + 2]];
+            const l = Math.hypot(d[0], d[1], d[2]);
+            if (!(l > 0)) continue;
+            const dn = d.map((x) => x / l);
+            if (ground && !(dn[1] > 0)) continue;
+            (f.strong[k] > 0 ? strong : weak).push([dn, [f.rgb[3 * k], f.rgb[3 * k + 1], f.rgb[3 * k + 2]]]);
+        }
+        this.updateShadows(strong);
+        this.updateWeak(weak);
+    }
+
+    layout(n) {
+        const cols = Math.max(1, Math.ceil(Math.sqrt(n))), rows = Math.max(1, Math.ceil(n / cols));
+        if (this.atlas && cols === this.cols && rows === this.rows) return;
+        if (this.atlas) this.atlas.dispose();
+        const depth = new THREE.DepthTexture(cols * this.tile, rows * this.tile, THREE.UnsignedIntType);
+        depth.compareFunction = THREE.LessEqualCompare;
+        depth.minFilter = depth.magFilter = THREE.LinearFilter;
+        this.atlas = new THREE.WebGLRenderTarget(cols * this.tile, rows * this.tile, {depthTexture: depth,
+            depthBuffer: true, type: THREE.UnsignedByteType, minFilter: THREE.NearestFilter,
+            magFilter: THREE.NearestFilter});
+        this.cols = cols; this.rows = rows;
+        this.mapDirs = [];
+    }
+
+    updateShadows(lights) {
+        const n = lights.length;
+        const r = this.renderer;
+        if (n === 0) { this.nStrong = 0; this.shadowMapsDrawn = 0; this.rowsData.fill(0); this.count = 0; return; }
+        this.layout(n);
+        const c = this.scene.bounds.centre, R = this.scene.bounds.radius * this.tile / (this.tile - 2 * MARGIN);
+        if (n > this.nmax) {                       // a longer unrolled shader (lights a multiple of 8)
+            this.nmax = 8 * Math.ceil(n / 8);
+            const rows = new Float32Array(20 * this.nmax);
+            rows.set(this.rowsData);
+            this.rowsData = rows;
+            for (const m of this.litMaterials) {
+                m.fragmentShader = litShader(this.nmax, this.unroll);
+                m.uniforms.L.value = this.rowsData;
+                m.needsUpdate = true;
+            }
+        }
+        if (this.count !== n) { this.rowsData.fill(0); this.mapDirs = []; this.count = n; }
+        const all = this.mapDirs.length !== n;
+        const cosTol = Math.cos(TOLERANCE / this.tile);
+        const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        const redraw = [];
+        for (let k = 0; k < n; ++k) {
+            const [d, rgb] = lights[k];
+            const o = 20 * k;
+            if (all || dot(d, this.mapDirs[k]) < cosTol) {
+                const [u, v] = lightBasis(d);
+                this.rowsData.set([u[0] / (2 * R), u[1] / (2 * R), u[2] / (2 * R), 0.5 - dot(u, c) / (2 * R),
+                                   v[0] / (2 * R), v[1] / (2 * R), v[2] / (2 * R), 0.5 - dot(v, c) / (2 * R),
+                                   -d[0] / (2 * R), -d[1] / (2 * R), -d[2] / (2 * R), 0.5 + dot(d, c) / (2 * R)], o);
+                this.mapDirs[k] = d;
+                redraw.push(k);
+            }
+            this.rowsData.set([d[0], d[1], d[2], k % this.cols, rgb[0], rgb[1], rgb[2], Math.floor(k / this.cols)],
+                              o + 12);
+        }
+        this.nStrong = n;
+        const t = this.atlas;
+        t.scissorTest = true;
+        for (const k of redraw) {
+            const x = (k % this.cols) * this.tile, y = Math.floor(k / this.cols) * this.tile;
+            t.viewport.set(x, y, this.tile, this.tile);
+            t.scissor.set(x, y, this.tile, this.tile);
+            r.setRenderTarget(t);
+            r.clear(false, true, false);
+            const u = this.shadowMaterial.uniforms, o = 20 * k, q = this.rowsData;
+            u.row0.value.set(q[o], q[o + 1], q[o + 2], q[o + 3]);
+            u.row1.value.set(q[o + 4], q[o + 5], q[o + 6], q[o + 7]);
+            u.row2.value.set(q[o + 8], q[o + 9], q[o + 10], q[o + 11]);
+            r.render(this.casters, this.dummy);
+        }
+        t.scissorTest = false;
+        t.viewport.set(0, 0, t.width, t.height);
+        t.scissor.set(0, 0, t.width, t.height);
+        this.shadowMapsDrawn = redraw.length;
+    }
+
+    updateWeak(lights) {
+        // the weak lights' irradiance at every texel of the octahedral table (its border included), summed
+        // exactly over the lights; the shader interpolates between texels (as the native renderer's table)
+        const n = lights.length;
+        this.nWeak = n;
+        const table = this.weakTable, dirs = this.weakTexels, m = dirs.length / 3;
+        table.fill(0);
+        for (let j = 0; j < n; ++j) {
+            const [d, rgb] = lights[j];
+            const dx = d[0], dy = d[1], dz = d[2], r = rgb[0], g = rgb[1], b = rgb[2];
+            for (let t = 0, o = 0; t < m; ++t, o += 4) {
+                const c = dirs[3 * t] * dx + dirs[3 * t + 1] * dy + dirs[3 * t + 2] * dz;
+                if (c > 0) { table[o] += c * r; table[o + 1] += c * g; table[o + 2] += c * b; }
+            }
+        }
+        this.weakTexture.needsUpdate = true;
+    }
+
+    async setPlate(blob) {
+        if (!blob) return;
+        const bitmap = await createImageBitmap(blob);
+        if (this.plateTexture) this.plateTexture.dispose();
+        const t = new THREE.Texture(bitmap);
+        t.flipY = false;
+        t.colorSpace = THREE.NoColorSpace;
+        t.minFilter = THREE.LinearFilter;
+        t.generateMipmaps = false;
+        t.wrapS = THREE.RepeatWrapping;
+        t.needsUpdate = true;
+        this.plateTexture = t;
+    }
+
+    drawLinear() {
+        const r = this.renderer;
+        for (const m of this.litMaterials) {
+            const u = m.uniforms;
+            u.atlas.value = this.atlas ? this.atlas.depthTexture : null;
+            u.grid.value.set(this.cols || 1, this.rows || 1);
+            u.hasWeak.value = this.nWeak > 0 ? 1 : 0;
+            u.nStrong.value = this.nStrong || 0;
+            u.eye.value.copy(this.camera.position);
+        }
+        r.setRenderTarget(this.hdr);
+        r.setClearColor(0x000000, 0);
+        r.clear(true, true, false);
+        r.render(this.objects, this.camera);
+    }
+
+    drawOutput(ev) {
+        const r = this.renderer, u = this.outMaterial.uniforms, cam = this.camera;
+        const e = cam.matrixWorld.elements;
+        u.camRight.value.set(e[0], e[1], e[2]);
+        u.camUp.value.set(e[4], e[5], e[6]);
+        u.camForward.value.set(-e[8], -e[9], -e[10]);
+        const tx = Math.tan(this.hfov * PI / 360);
+        u.tanHalf.value.set(tx, tx * this.height / this.width);
+        u.exposure.value = Math.pow(2, ev);
+        u.plate.value = this.plateTexture;
+        u.hasPlate.value = this.plateTexture ? 1 : 0;
+        r.setRenderTarget(null);
+        r.render(this.outScene, this.dummy);
+    }
+
+    sync(target) {
+        // wait until the GPU has drawn: read one pixel back (WebGL has no fence one can wait on synchronously)
+        const r = this.renderer, gl = r.getContext();
+        r.setRenderTarget(target || null);
+        if (target && target.texture.type === THREE.FloatType)
+            gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.FLOAT, new Float32Array(4));
+        else
+            gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, new Uint8Array(4));
+    }
+
+    draw(f) {
+        // with profile set, the milliseconds of each pass (each ended by a read-back) go to this.times
+        const t = [performance.now()];
+        const lap = (target) => { if (this.profile) { this.sync(target); t.push(performance.now()); } };
+        this.setLights(f);
+        lap(this.atlas);
+        this.drawLinear();
+        lap(this.hdr);
+        this.drawOutput(f.ev);
+        this.sync(null);
+        t.push(performance.now());
+        this.times = this.profile ? {lights: t[1] - t[0], shade: t[2] - t[1], output: t[3] - t[2],
+                                     maps: this.shadowMapsDrawn} : {total: t[1] - t[0], maps: this.shadowMapsDrawn};
+    }
+
+    readLinear() {
+        const px = new Float32Array(this.width * this.height * 4);
+        this.renderer.readRenderTargetPixels(this.hdr, 0, 0, this.width, this.height, px);
+        return px;
+    }
+}
+
+function drawMap(canvas, bitmap, f) {
+    const g = canvas.getContext('2d');
+    const w = canvas.width, h = canvas.height;
+    if (bitmap) g.drawImage(bitmap, 0, 0, w, h); else { g.fillStyle = '#000'; g.fillRect(0, 0, w, h); }
+    for (let k = 0; k < f.n; ++k) {
+        const x = f.directions[3 * k], y = f.directions[3 * k + 1], z = f.directions[3 * k + 2];
+        let u = Math.atan2(x, -z) / (2 * PI);
+        u -= Math.floor(u);
+        const v = Math.acos(Math.max(-1, Math.min(1, y))) / PI;
+        const s = f.strong[k] > 0;
+        g.fillStyle = s ? '#ff3030' : 'rgba(80,200,255,0.5)';
+        g.fillRect(u * w - (s ? 1.5 : 0.5), v * h - (s ? 1.5 : 0.5), s ? 3 : 1, s ? 3 : 1);
+    }
+}
+
+function base64(bytes) {
+    let s = '';
+    for (let i = 0; i < bytes.length; i += 0x8000) s += String.fromCharCode.apply(null, bytes.subarray(i, i + 0x8000));
+    return btoa(s);
+}
+
+async function main() {
+    const api = window.envlights = {drawn: [], status: 'connecting', message: '', waiting: [], frames: 0,
+                                    received: 0};
+    const notify = () => { const w = api.waiting; api.waiting = []; for (const fn of w) fn(); };
+    api.nextDrawn = () => new Promise((resolve) => api.waiting.push(resolve));
+    api.whenEnded = async () => {
+        while (!(api.status !== 'running' && api.status !== 'connecting' && !api.pending && !api.busy))
+            await api.nextDrawn();
+        return api.status;
+    };
+    const scene = parseScene(await (await fetch('scene.bin')).arrayBuffer());
+    const page = new Page(scene, $('canvas'));
+    api.page = page;
+    page.profile = new URLSearchParams(location.search).has('profile');
+    api.readLinear = () => base64(new Uint8Array(page.readLinear().buffer));
+    api.size = () => [page.width, page.height];
+    api.setCamera = (origin, target, fov) => { page.setCamera(origin, target, fov); };
+    api.lastFrame = () => page.frame && {frame: page.frame.frame, n: page.frame.n,
+        directions: Array.from(page.frame.directions), rgb: Array.from(page.frame.rgb),
+        strong: Array.from(page.frame.strong), ev: page.frame.ev};
+    api.redraw = () => { if (page.frame) { page.draw(page.frame); } return api.drawn.length; };
+    installOrbit(page, api);
+    const ws = new WebSocket(`ws://${location.host}/ws`);
+    ws.binaryType = 'arraybuffer';
+    api.socket = ws;
+    let bitmap = null;
+    const times = [];
+    const drawPending = async () => {
+        if (api.busy) return;
+        api.busy = true;
+        try {
+            while (api.pending) {
+                const f = api.pending;
+                api.pending = null;
+                if (page.frame && f.frame <= page.frame.frame) {                         // never out of order
+                    if (ws.readyState === 1) ws.send(JSON.stringify({type: 'skipped', frame: f.frame}));
+                    continue;
+                }
+                await page.setPlate(f.plate);
+                if (f.plate) bitmap = page.plateTexture.image;
+                const t0 = performance.now();
+                page.draw(f);
+                const ms = performance.now() - t0;
+                const now = (performance.timeOrigin + performance.now()) / 1000;
+                page.frame = f;
+                api.drawn.push(f.frame);
+                times.push(performance.now());
+                while (times.length > 30) times.shift();
+                const fps = times.length > 1 ? 1000 * (times.length - 1) / (times[times.length - 1] - times[0]) : 0;
+                const latency = 1000 * (now - f.captureTime);
+                api.last = {frame: f.frame, ms, latency, fps, times: page.times};
+                $('info').textContent = `frame ${f.frame} · ${f.nStrong} shadowed + ${f.n - f.nStrong} weak lights · ` +
+                    `stream ${f.fps.toFixed(1)} fps · page ${fps.toFixed(1)} fps · latency ${latency.toFixed(0)} ms`;
+                drawMap($('map'), bitmap, f);
+                if (ws.readyState === 1)
+                    ws.send(JSON.stringify({type: 'drawn', frame: f.frame, capture_time: f.captureTime,
+                                            drawn_time: now, ms}));
+                notify();
+            }
+        } finally {
+            api.busy = false;
+            notify();
+        }
+    };
+    ws.onmessage = (event) => {
+        if (typeof event.data === 'string') {
+            let msg;
+            try { msg = JSON.parse(event.data); } catch (e) { return; }
+            if (msg.type === 'hello') { api.status = 'running'; $('info').textContent = 'waiting for the first frame'; }
+            if (msg.type === 'status') {
+                api.status = msg.state; api.message = msg.message;
+                $('status').textContent = `source ${msg.state}: ${msg.message}`;
+                $('status').className = msg.state;
+                notify();
+            }
+            return;
+        }
+        const f = decodeFrame(event.data);
+        if (!f) return;
+        api.received += 1;
+        api.pending = f;                      // newest frame wins
+        drawPending();
+    };
+    ws.onclose = () => {
+        if (api.status === 'running' || api.status === 'connecting') {
+            api.status = 'closed';
+            $('status').textContent = 'the server closed the connection';
+            $('status').className = 'failed';
+        }
+        notify();
+    };
+    api.ready = true;
+}
+
+function installOrbit(page, api) {
+    const canvas = page.renderer.domElement;
+    let drag = null;
+    const sph = () => {
+        const o = page.origin, t = page.target;
+        const v = [o[0] - t[0], o[1] - t[1], o[2] - t[2]];
+        const r = Math.hypot(v[0], v[1], v[2]);
+        return {r, az: Math.atan2(v[0], v[2]), el: Math.asin(v[1] / r)};
+    };
+    const apply = (s) => {
+        const t = page.target;
+        const el = Math.max(-1.5, Math.min(1.5, s.el));
+        page.setCamera([t[0] + s.r * Math.cos(el) * Math.sin(s.az), t[1] + s.r * Math.sin(el),
+                        t[2] + s.r * Math.cos(el) * Math.cos(s.az)], t, page.hfov);
+        if (page.frame && !api.busy) { page.drawLinear(); page.drawOutput(page.frame.ev); }
+    };
+    canvas.addEventListener('pointerdown', (e) => { drag = {x: e.clientX, y: e.clientY, s: sph()}; });
+    window.addEventListener('pointerup', () => { drag = null; });
+    window.addEventListener('pointermove', (e) => {
+        if (!drag) return;
+        const s = drag.s;
+        apply({r: s.r, az: s.az - (e.clientX - drag.x) * 0.01, el: s.el + (e.clientY - drag.y) * 0.01});
+    });
+    canvas.addEventListener('wheel', (e) => {
+        e.preventDefault();
+        const s = sph();
+        s.r *= Math.exp(e.deltaY * 0.001);
+        apply(s);
+    }, {passive: false});
+}
+
+main().catch((e) => {
+    if (window.envlights) { window.envlights.status = 'error'; window.envlights.message = String(e); }
+    document.getElementById('status').textContent = 'error: ' + e;
+    console.error(e);
+});

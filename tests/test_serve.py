@@ -1,0 +1,212 @@
+"""``envlights serve``: the frame message, the tone map, the server's safety, and the page in headless Chromium.
+
+The page tests drive Debian's ``chromium`` through Playwright (WebGL2 on SwiftShader); without them they fail with
+the install line. Nothing here waits on the clock: the page resolves a promise when it has drawn, the server's
+state is read on its own loop.
+"""
+import asyncio
+import json
+import random
+import socket
+import tracemalloc
+
+import numpy as np
+import pytest
+from serve_helpers import background_server, chromium, demo_scene, open_page, raw_get, read_linear
+
+from envlights.colour import luminance
+from envlights.lights import LightSet
+from envlights.maps import EnvMap
+from envlights.serve import aces, decode_frame, default_ev, encode_frame, tonemap_aces, weighted_median
+
+
+# --------------------------------------------------------------------------------------------- message, tone map
+def test_frame_message_round_trip():
+    rng = np.random.default_rng(1)
+    d = rng.normal(size=(7, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    rgb = rng.random((7, 3))
+    strong = np.array([1, 1, 1, 0, 0, 0, 0], bool)
+    msg = encode_frame(42, 1.7e9 + 0.25, -3.5, d, rgb, strong, b"\xff\xd8jpeg", fps=21.5)
+    assert len(msg) == 44 + 7 * 7 * 4 + 6
+    m = decode_frame(msg)
+    assert (m.frame, m.capture_time, m.ev, m.plate, m.fps) == (42, 1.7e9 + 0.25, -3.5, b"\xff\xd8jpeg", 21.5)
+    np.testing.assert_array_equal(m.directions, d.astype(np.float32))
+    np.testing.assert_array_equal(m.rgb, rgb.astype(np.float32))
+    np.testing.assert_array_equal(m.strong, strong)
+
+
+def test_aces_and_exposure():
+    # Narkowicz's fit at 0 is 0, clamps to 1, and at 0.18: 0.18 (2.51 0.18 + 0.03) / (0.18 (2.43 0.18 + 0.59) + 0.14)
+    x = 0.18
+    assert aces(0.0) == 0.0 and aces(100.0) == 1.0
+    assert aces(x) == pytest.approx(x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14), rel=1e-12)
+    # a constant map L: the median is L, so EV = log2(0.18 / L) and the exposed value is 0.18
+    env = EnvMap(np.full((16, 32, 3), 3.0, np.float32))
+    assert default_ev(env) == pytest.approx(np.log2(0.18 / 3.0), rel=1e-9)
+    assert tonemap_aces([[3.0, 3.0, 3.0]], default_ev(env))[0, 0] == pytest.approx(
+        1.055 * aces(0.18) ** (1 / 2.4) - 0.055, rel=1e-9)
+    # the median is weighted: a value holding more than half the weight is the median
+    assert weighted_median([1.0, 2.0, 3.0], [0.2, 0.7, 0.1]) == 2.0
+    # more than half the solid angle black (a night sky, a dark room): the median is 0, EV 0 (no infinite scale)
+    rgb = np.zeros((16, 32, 3), np.float32)
+    rgb[:3] = 5.0
+    assert default_ev(EnvMap(rgb)) == 0.0
+
+
+# --------------------------------------------------------------------------------------------- server safety
+TRAVERSALS = ["/../../etc/passwd", "/%2e%2e/%2e%2e/etc/passwd", "/%2E%2E/%2E%2E/etc/passwd",
+              "/..%2f..%2fetc%2fpasswd", "/..%2F..%2Fetc%2Fpasswd", "/%2e%2e%2f%2e%2e%2fetc%2fpasswd",
+              "/%252e%252e/%252e%252e/etc/passwd", "/..%5c..%5cetc%5cpasswd", "/%2e%2e%5c%2e%2e%5cetc%5cpasswd",
+              "/static/../../../etc/passwd", "/app.js/../../etc/passwd", "//etc/passwd", "/./../etc/passwd",
+              "/%c0%ae%c0%ae/%c0%ae%c0%ae/etc/passwd", "/..;/..;/etc/passwd", "/.%2e/.%2e/etc/passwd",
+              "/index.html%00/../../etc/passwd", "/etc/passwd", "/serve/_app.py", "/envlights/serve/static/app.js",
+              "/__init__.py", "/../_app.py", "/%2e%2e/_app.py"]
+
+
+@pytest.fixture(scope="module")
+def server():
+    with background_server("synthetic:static?frames=3&width=32", n=4) as s:
+        yield s
+
+
+def test_own_files_only(server):
+    status, body = raw_get(server.port, "/")
+    assert status == 200 and b"app.js" in body
+    assert raw_get(server.port, "/three.module.js")[0] == 200
+    for target in TRAVERSALS:
+        status, body = raw_get(server.port, target)
+        assert status == 404, target
+        assert b"root:" not in body and b"import" not in body, target
+
+
+def _ws_handshake(port: int, origin: str | None) -> int:
+    lines = ["GET /ws HTTP/1.1", f"Host: 127.0.0.1:{port}", "Upgrade: websocket", "Connection: Upgrade",
+             "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==", "Sec-WebSocket-Version: 13"]
+    if origin is not None:
+        lines.append(f"Origin: {origin}")
+    with socket.create_connection(("127.0.0.1", port)) as s:
+        s.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
+        head = b""
+        while b"\r\n" not in head:
+            head += s.recv(1024)
+    return int(head.split(b" ", 2)[1])
+
+
+def test_foreign_origin_refused(server):
+    assert _ws_handshake(server.port, f"http://127.0.0.1:{server.port}") == 101
+    assert _ws_handshake(server.port, None) == 101                          # a program, not a page
+    for origin in ("http://evil.example", f"http://127.0.0.1:{server.port + 1}", "null",
+                   f"https://127.0.0.1:{server.port}", f"http://127.0.0.1:{server.port}.evil.example"):
+        assert _ws_handshake(server.port, origin) == 403, origin
+    assert raw_get(server.port, "/lights/stream", {"Origin": "http://evil.example"})[0] == 403
+    # DNS rebinding: a name that resolves here but is not the server's
+    lines = ["GET / HTTP/1.1", f"Host: evil.example:{server.port}", "Connection: close"]
+    with socket.create_connection(("127.0.0.1", server.port)) as s:
+        s.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
+        assert int(s.recv(1024).split(b" ", 2)[1]) == 403
+
+
+def _first_frame(port):
+    import aiohttp
+
+    async def run():
+        async with aiohttp.ClientSession() as session:
+            async with session.ws_connect(f"http://127.0.0.1:{port}/ws") as ws:
+                await ws.receive_str()
+                return decode_frame(await ws.receive_bytes())
+    return asyncio.run(run())
+
+
+def test_latest_json_is_a_light_set(server):
+    first = _first_frame(server.port)                 # a frame has been published
+    status, body = raw_get(server.port, "/lights/latest.json")
+    assert status == 200
+    lights = LightSet.from_dict(json.loads(body))
+    assert lights.frame >= first.frame
+    assert len(lights) == 4 and np.allclose(np.linalg.norm(lights.directions, axis=1), 1.0)
+
+
+def test_random_messages_leave_it_serving(server):
+    import aiohttp
+
+    async def run():
+        rng = random.Random(7)
+        url = f"http://127.0.0.1:{server.port}/ws"
+        async with aiohttp.ClientSession() as session:
+            async with session.ws_connect(url) as ws:
+                hello = await ws.receive_str()
+                assert json.loads(hello)["type"] == "hello"
+                first = decode_frame(await ws.receive_bytes())
+                for k in range(1000):
+                    size = rng.randrange(0, 2000)
+                    if k % 3 == 0:
+                        await ws.send_bytes(rng.randbytes(size))
+                    elif k % 3 == 1:
+                        await ws.send_str("".join(chr(rng.randrange(32, 0x2FFF)) for _ in range(size // 8)))
+                    else:
+                        junk = {"type": rng.choice(["drawn", "skip", "", None, 3, "hello"]),
+                                "frame": rng.choice([1, "x", None, float("inf"), [1]])}
+                        await ws.send_str(json.dumps(junk))
+                # the same connection still answers: a proper 'drawn' gets the next (newest) frame
+                await ws.send_str(json.dumps({"type": "drawn", "frame": first.frame, "capture_time": 0.0,
+                                              "drawn_time": 0.0, "ms": 1.0}))
+                nxt = await ws.receive()
+                assert nxt.type in (aiohttp.WSMsgType.BINARY, aiohttp.WSMsgType.TEXT)
+                assert not ws.closed
+            async with session.get(f"http://127.0.0.1:{server.port}/") as r:
+                assert r.status == 200
+            async with session.ws_connect(url) as ws:
+                assert json.loads(await ws.receive_str())["type"] == "hello"
+
+    asyncio.run(run())
+    dropped = server.app.dropped_messages
+    assert dropped >= 1000 - 1000 // 3 // 6 - 5        # every message but the few accidental valid 'drawn' ones
+
+
+def _live_messages() -> int:
+    """Bytes of frame messages alive now (allocated by the message encoder and not freed)."""
+    snap = tracemalloc.take_snapshot().filter_traces([tracemalloc.Filter(True, "*serve/_protocol.py")])
+    return sum(stat.size for stat in snap.statistics("filename"))
+
+
+def test_paused_client_bounded_and_not_waited_for():
+    """A client that never reads holds one frame; another reads every frame to the end meanwhile."""
+    import aiohttp
+
+    frames = 40
+    tracemalloc.start()
+    try:
+        with background_server(f"synthetic:turn?frames={frames}&width=128", n=4) as s:
+            paused = socket.create_connection(("127.0.0.1", s.port))
+            paused.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+            paused.sendall((f"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:{s.port}\r\nUpgrade: websocket\r\n"
+                            "Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+                            "Sec-WebSocket-Version: 13\r\n\r\n").encode())
+            assert paused.recv(12).startswith(b"HTTP/1.1 101")        # it is a client of the server now
+
+            async def follow():
+                seen = []
+                async with aiohttp.ClientSession() as session:
+                    async with session.ws_connect(f"http://127.0.0.1:{s.port}/ws") as ws:
+                        while True:
+                            msg = await ws.receive()
+                            if msg.type == aiohttp.WSMsgType.TEXT:
+                                m = json.loads(msg.data)
+                                if m["type"] == "status":
+                                    return seen, m
+                                continue
+                            f = decode_frame(msg.data)
+                            seen.append(f.frame)
+                            await ws.send_str(json.dumps({"type": "drawn", "frame": f.frame, "capture_time": 0,
+                                                          "drawn_time": 0, "ms": 0}))
+            seen, status = asyncio.run(follow())
+            live = _live_messages()
+            message = len(s.hub.latest.message)
+            paused.close()
+    finally:
+        tracemalloc.stop()
+    assert status["state"] == "ended"
+    assert seen == sorted(set(seen)) and seen[-1] == frames - 1        # in order, to the last frame
+    # if frames queued for the paused client it would hold ~all 40; bounded: the latest and one in its slot
+    assert live <= 3 * message, (live, message)
