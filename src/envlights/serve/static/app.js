@@ -115,6 +115,11 @@ uniform float weakRes;
 uniform int hasWeak;
 uniform vec3 albedo;
 uniform vec3 eye;
+uniform int isFloor;                 // 1: the ground plane y = floorY, its points found from the pixel's ray
+uniform float floorY;
+uniform vec3 camRight, camUp, camForward;
+uniform vec2 tanHalf;
+uniform vec2 size;
 in vec3 vPos;
 in vec3 vNormal;
 out vec4 colour;
@@ -123,6 +128,13 @@ void main() {
     vec3 n = normalize(vNormal);
     if (dot(n, eye - vPos) < 0.0) n = -n;
     vec4 p = vec4(vPos, 1.0);
+    if (isFloor == 1) {
+        // a plane reaching to the horizon is two huge triangles: its interpolated position drifts by more than a
+        // shadow-map texel, so the point is the exact intersection of the pixel centre's ray with the plane
+        vec2 ndc = 2.0 * gl_FragCoord.xy / size - 1.0;
+        vec3 d = camForward + ndc.x * tanHalf.x * camRight + ndc.y * tanHalf.y * camUp;
+        p = vec4(eye + d * ((floorY - eye.y) / d.y), 1.0);
+    }
     vec3 diffuse = vec3(0.0);
     vec4 r3;
     vec3 a;
@@ -279,7 +291,10 @@ class Page {
                 grid: {value: new THREE.Vector2(1, 1)}, bias: {value: new THREE.Vector2(...BIAS)},
                 tileSize: {value: this.tile}, weakTable: {value: this.weakTexture},
                 weakRes: {value: WEAK_RES}, hasWeak: {value: 0}, albedo: {value: new THREE.Vector3(...o.albedo)},
-                eye: {value: new THREE.Vector3()}, nStrong: {value: 0}};
+                eye: {value: new THREE.Vector3()}, nStrong: {value: 0}, isFloor: {value: o.floor ? 1 : 0},
+                floorY: {value: o.floor ? o.vertexData[1] : 0}, camRight: {value: new THREE.Vector3()},
+                camUp: {value: new THREE.Vector3()}, camForward: {value: new THREE.Vector3()},
+                tanHalf: {value: new THREE.Vector2()}, size: {value: new THREE.Vector2(this.width, this.height)}};
             const m = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: LIT_VS,
                 fragmentShader: litShader(this.nmax, this.unroll), uniforms, side: THREE.DoubleSide});
             this.litMaterials.push(m);
@@ -459,6 +474,7 @@ class Page {
             u.hasWeak.value = this.nWeak > 0 ? 1 : 0;
             u.nStrong.value = this.nStrong || 0;
             u.eye.value.copy(this.camera.position);
+            this.cameraBasis(u);
         }
         r.setRenderTarget(this.hdr);
         r.setClearColor(0x000000, 0);
@@ -466,14 +482,18 @@ class Page {
         r.render(this.objects, this.camera);
     }
 
-    drawOutput(ev) {
-        const r = this.renderer, u = this.outMaterial.uniforms, cam = this.camera;
-        const e = cam.matrixWorld.elements;
+    cameraBasis(u) {
+        const e = this.camera.matrixWorld.elements;
         u.camRight.value.set(e[0], e[1], e[2]);
         u.camUp.value.set(e[4], e[5], e[6]);
         u.camForward.value.set(-e[8], -e[9], -e[10]);
         const tx = Math.tan(this.hfov * PI / 360);
         u.tanHalf.value.set(tx, tx * this.height / this.width);
+    }
+
+    drawOutput(ev) {
+        const r = this.renderer, u = this.outMaterial.uniforms;
+        this.cameraBasis(u);
         u.exposure.value = Math.pow(2, ev);
         u.plate.value = this.plateTexture;
         u.hasPlate.value = this.plateTexture ? 1 : 0;
@@ -554,6 +574,15 @@ async function main() {
     api.lastFrame = () => page.frame && {frame: page.frame.frame, n: page.frame.n,
         directions: Array.from(page.frame.directions), rgb: Array.from(page.frame.rgb),
         strong: Array.from(page.frame.strong), ev: page.frame.ev};
+    // draw a given light set (tests, the bench): {directions: [x, y, z, ...], rgb: [...], strong: [1, 0, ...]}
+    api.drawSet = (set) => {
+        const n = set.strong.length;
+        const f = {frame: -1, n, nStrong: set.strong.filter((s) => s > 0).length, ev: set.ev || 0, fps: 0,
+                   directions: new Float32Array(set.directions), rgb: new Float32Array(set.rgb),
+                   strong: new Float32Array(set.strong), captureTime: 0, plate: null, flags: 0};
+        page.draw(f);
+        return page.times;
+    };
     api.redraw = () => { if (page.frame) { page.draw(page.frame); } return api.drawn.length; };
     installOrbit(page, api);
     const ws = new WebSocket(`ws://${location.host}/ws`);
