@@ -210,3 +210,49 @@ def test_paused_client_bounded_and_not_waited_for():
     assert seen == sorted(set(seen)) and seen[-1] == frames - 1        # in order, to the last frame
     # if frames queued for the paused client it would hold ~all 40; bounded: the latest and one in its slot
     assert live <= 3 * message, (live, message)
+
+
+# --------------------------------------------------------------------------------------------- the command
+def test_command_warns_ends_and_stops_on_ctrl_c():
+    """``envlights serve``: the address line, a warning for a non-loopback --host, one line when the source ends,
+    then Ctrl-C (SIGINT) stops it: status 130, no traceback."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "envlights", "serve", "synthetic:static?frames=2&width=32", "-n", "4", "--weak",
+           "16", "--host", "0.0.0.0", "--port", "0", "--size", "64x48"]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        warning = p.stderr.readline()
+        assert "warning: --host 0.0.0.0" in warning, warning
+        line = p.stdout.readline()
+        assert line.startswith("envlights serve: http://0.0.0.0:"), line
+        ended = p.stderr.readline()                                # the producer's end: one line
+        assert ended.startswith("envlights serve: source ended:"), ended
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, (p.returncode, err)
+    assert "Traceback" not in err and err.strip() == "envlights: interrupted", err
+
+
+def test_command_bad_input_one_line(tmp_path):
+    from envlights.cli import main
+
+    for argv, what in ((["serve", str(tmp_path / "missing")], "missing"),
+                       (["serve", "synthetic:static", "--mesh", str(tmp_path / "none.ply")], "none.ply"),
+                       (["serve", "synthetic:static", "--port", "70000"], "--port 70000"),
+                       (["serve", "synthetic:static", "--weak", "-3"], "--weak -3")):
+        import contextlib
+        import io
+
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            assert main(argv) == 2
+        text = err.getvalue().strip()
+        assert text.startswith("envlights: error:") and what in text and "\n" not in text, text
