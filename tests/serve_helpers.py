@@ -8,12 +8,7 @@ import socket
 import numpy as np
 import pytest
 
-#: How to get the browser the page tests drive (Playwright's own browser download is not used).
-INSTALL_CHROMIUM = ("the page tests need Debian's chromium and Playwright for Python: apt-get install chromium; "
-                    "pip install playwright (make setup does both where it can)")
-#: WebGL2 without a GPU: ANGLE on SwiftShader (software Vulkan).
-CHROMIUM_ARGS = ["--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-                 "--ignore-gpu-blocklist", "--disable-gpu-sandbox", "--disable-dev-shm-usage"]
+from envlights.serve import CHROMIUM_ARGS, INSTALL_CHROMIUM
 
 
 def demo_scene(width=160, height=120, shadow_size=256, mesh=None):
@@ -28,12 +23,14 @@ def demo_scene(width=160, height=120, shadow_size=256, mesh=None):
 
 
 def background_server(spec: str, n: int = 8, weak: int = 0, width=160, height=120, shadow_size=256, frames=None):
-    """A :class:`envlights.serve.BackgroundServer` of ``spec`` (a source) on a free port of 127.0.0.1."""
+    """A :class:`envlights.serve.BackgroundServer` of ``spec`` (a source) on a free port of 127.0.0.1, its frames
+    as fast as they are made (not paced at the source's frame rate: no test waits on the clock)."""
     from envlights.serve import BackgroundServer, FrameLights
     from envlights.video import open_source
 
     *_, scene = demo_scene(width, height, shadow_size)
-    return BackgroundServer(open_source(spec), FrameLights(n, weak), scene, host="127.0.0.1", frames=frames)
+    return BackgroundServer(open_source(spec), FrameLights(n, weak), scene, host="127.0.0.1", frames=frames,
+                            pace=False)
 
 
 def raw_get(port: int, target: str, headers: dict | None = None) -> tuple[int, bytes]:
@@ -60,11 +57,11 @@ def chromium():
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
-        pytest.fail(INSTALL_CHROMIUM)
+        pytest.fail(f"the page tests {INSTALL_CHROMIUM}")
     if exe is None:
-        pytest.fail(INSTALL_CHROMIUM)
+        pytest.fail(f"the page tests {INSTALL_CHROMIUM}")
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=exe, args=CHROMIUM_ARGS)
+        browser = pw.chromium.launch(executable_path=exe, args=list(CHROMIUM_ARGS))
         try:
             yield browser
         finally:

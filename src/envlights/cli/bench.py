@@ -135,6 +135,24 @@ def add_parser(sub) -> None:
     bb.add_argument("--json", help="also write the results as JSON")
     bb.set_defaults(func=cmd_bench_batch)
 
+    sv = bsub.add_parser("serve", help="the page of 'envlights serve' in headless Chromium beside the native renderer",
+                         description="Page fps and latency (capture to drawn, p50 / p95) for n shadowed + M weak "
+                                     "lights at each size beside the native renderer's fps for the same lights, "
+                                     "mesh and size; the page's draw time per pass and variant; 8 pages on one "
+                                     "stream and a client that never reads; the floors of issue 18 as PASS/FAIL. "
+                                     "Needs Debian's chromium and Playwright (make setup).")
+    sv.add_argument("--source", default="synthetic:moving-light", help="the stream (default synthetic:moving-light)")
+    sv.add_argument("-n", type=_positive_int, default=72, help="shadowed lights (default 72)")
+    sv.add_argument("--weak", type=_positive_int, default=5000, help="weak lights (default 5000)")
+    sv.add_argument("--sizes", type=lambda t: [_size(x) for x in t.split(",")], default=[(640, 360), (320, 240)],
+                    help="WIDTHxHEIGHT,... (default 640x360,320x240)")
+    sv.add_argument("--frames", type=_positive_int, default=10, help="frames drawn per measurement (default 10)")
+    sv.add_argument("--pages", type=_positive_int, default=8, help="pages at once (default 8)")
+    sv.add_argument("--angle", choices=("gl-egl", "swiftshader"), default="gl-egl",
+                    help="Chromium's WebGL back-end: ANGLE on the system GL (Mesa llvmpipe; default) or SwiftShader")
+    sv.add_argument("--json", help="also write the results as JSON")
+    sv.set_defaults(func=cmd_bench_serve)
+
 
 def _add_run_arguments(p, ns, methods) -> None:
     """The arguments ``bench quality`` and ``bench motion`` share: maps, -n, --methods, --json, --quiet."""
@@ -369,6 +387,20 @@ def cmd_bench_video(args) -> int:
         print(format_floors(res["floors"]))
         print("\nspeed (threadpoolctl: one thread) and memory")
         print(format_speed(res["speed"], res["memory"]))
+        if args.json:
+            write_json(args.json, res)
+    return 0
+
+
+def cmd_bench_serve(args) -> int:
+    from ..bench._serve import format_serve, serve_bench
+
+    with OutputPlan({"--json": args.json}):
+        print(f"envlights bench serve -- {args.n} shadowed + {args.weak} weak lights, {args.source}, Chromium WebGL2 "
+              f"on ANGLE {args.angle} -- {machine()}")
+        res = serve_bench(args.source, args.n, args.weak, [tuple(s) for s in args.sizes], args.frames, args.pages,
+                          angle=args.angle, log=lambda line: print(line, flush=True))
+        print(format_serve(res, load_average()))
         if args.json:
             write_json(args.json, res)
     return 0

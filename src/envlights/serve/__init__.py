@@ -13,6 +13,7 @@
 Needs the extra ``envlights[serve]`` (aiohttp).
 """
 from ._app import STATIC, App, static_table
+from ._browser import ANGLE_BACKENDS, CHROMIUM_ARGS, INSTALL_CHROMIUM, chromium_args, find_chromium
 from ._hub import Hub, Mailbox
 from ._producer import FrameLights, Packet, Producer, Status, make_packet, plate_jpeg
 from ._protocol import ENDED, HEADER, MAGIC, VERSION, FrameMessage, decode_frame, encode_frame
@@ -23,4 +24,5 @@ from ._tone import aces, default_ev, tonemap_aces, weighted_median
 __all__ = ["Server", "BackgroundServer", "DEFAULT_HOST", "DEFAULT_PORT", "is_loopback", "configure_log", "App",
            "STATIC", "static_table", "Hub", "Mailbox", "FrameLights", "Producer", "Packet", "Status", "make_packet",
            "plate_jpeg", "encode_frame", "decode_frame", "FrameMessage", "HEADER", "MAGIC", "VERSION", "ENDED",
-           "scene_payload", "read_scene_header", "aces", "default_ev", "tonemap_aces", "weighted_median"]
+           "scene_payload", "read_scene_header", "CHROMIUM_ARGS", "INSTALL_CHROMIUM", "find_chromium",
+           "chromium_args", "ANGLE_BACKENDS", "aces", "default_ev", "tonemap_aces", "weighted_median"]

@@ -141,13 +141,16 @@ class Producer(threading.Thread):
     ``publish(packet)``; ``status(Status)`` when the source ends or fails. :meth:`stop` ends it at the next frame.
 
     ``publish`` and ``status`` are called from this thread (the server wraps them in
-    ``loop.call_soon_threadsafe``).
+    ``loop.call_soon_threadsafe``). ``pace``: a source of known length (files, a synthetic sequence) is played at
+    its frame rate (frame times from its first frame), not as fast as frames can be made; a live source (a camera)
+    paces itself.
     """
 
-    def __init__(self, source, lights: FrameLights, publish, status, frames: int | None = None):
+    def __init__(self, source, lights: FrameLights, publish, status, frames: int | None = None, pace: bool = True):
         super().__init__(name="envlights-serve-producer", daemon=True)
         self.source, self.lights, self.publish, self.status = source, lights, publish, status
         self.frames = frames
+        self.pace = bool(pace) and getattr(source, "length", None) is not None
         self._stop_event = threading.Event()
         self.count = 0
 
@@ -156,11 +159,18 @@ class Producer(threading.Thread):
 
     def run(self) -> None:
         times = []
+        start = None
         try:
             with self.source as source:
                 for frame in source:
                     if self._stop_event.is_set():
                         return
+                    if self.pace and frame.time is not None:
+                        if start is None:
+                            start = time.perf_counter() - float(frame.time)
+                        ahead = start + float(frame.time) - time.perf_counter()
+                        if ahead > 0 and self._stop_event.wait(ahead):
+                            return
                     captured = time.time()
                     times.append(time.perf_counter())
                     times = times[-30:]

@@ -52,13 +52,18 @@ class Server:
         Where to listen (port 0: any free port; :attr:`port` is the one bound).
     on_status : callable, optional
         Called on the event loop with the source's :class:`Status` when it ends or fails (the CLI's one line).
+    frames : int, optional
+        Stop after this many frames of the source.
+    pace : bool
+        Play a source of known length at its frame rate (default; :class:`._producer.Producer`).
     """
 
     def __init__(self, source, lights, scene: bytes, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
-                 frames: int | None = None, on_status=None):
+                 frames: int | None = None, on_status=None, pace: bool = True):
         self.source, self.lights, self.scene = source, lights, scene
         self.host, self.port, self.frames = host, int(port), frames
         self.on_status = on_status
+        self.pace = pace
         self.hub = Hub(Status("running"))
         self.app = None
         self.runner = None
@@ -87,7 +92,8 @@ class Server:
             raise EnvlightsError(f"{self.host}:{self.port}: cannot listen ({exc.strerror or exc})") from None
         self.port = int(self.runner.addresses[0][1])
         self.app.hosts = allowed_hosts(self.host, self.port)
-        self.producer = Producer(self.source, self.lights, self._publish, self._status, frames=self.frames)
+        self.producer = Producer(self.source, self.lights, self._publish, self._status, frames=self.frames,
+                                 pace=self.pace)
         self.producer.start()
 
     def _call(self, fn, *args) -> None:

@@ -254,6 +254,7 @@ class Page {
         this.height = size ? +size[2] : scene.camera.height;
         this.tile = +(q.get('shadow') || scene.shadow_size);
         this.unroll = q.get('unroll') === '1';
+        this.redrawAll = q.get('redraw') === 'all';        // every shadow map every frame (to measure the saving)
         canvas.width = this.width; canvas.height = this.height;
         const r = this.renderer = new THREE.WebGLRenderer({canvas, antialias: false, preserveDrawingBuffer: true,
                                                             alpha: false, powerPreference: 'high-performance'});
@@ -394,7 +395,7 @@ class Page {
             }
         }
         if (this.count !== n) { this.rowsData.fill(0); this.mapDirs = []; this.count = n; }
-        const all = this.mapDirs.length !== n;
+        const all = this.mapDirs.length !== n || this.redrawAll;
         const cosTol = Math.cos(TOLERANCE / this.tile);
         const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
         const redraw = [];
@@ -555,10 +556,16 @@ function base64(bytes) {
 }
 
 async function main() {
-    const api = window.envlights = {drawn: [], status: 'connecting', message: '', waiting: [], frames: 0,
+    const api = window.envlights = {drawn: [], reports: [], status: 'connecting', message: '', waiting: [], frames: 0,
                                     received: 0};
     const notify = () => { const w = api.waiting; api.waiting = []; for (const fn of w) fn(); };
     api.nextDrawn = () => new Promise((resolve) => api.waiting.push(resolve));
+    api.waitDrawn = async (k) => {                   // resolves when k more frames are drawn (or the source ends)
+        const target = api.drawn.length + k;
+        while (api.drawn.length < target && (api.status === 'running' || api.status === 'connecting'))
+            await api.nextDrawn();
+        return api.drawn.length;
+    };
     api.whenEnded = async () => {
         while (!(api.status !== 'running' && api.status !== 'connecting' && !api.pending && !api.busy))
             await api.nextDrawn();
@@ -585,6 +592,7 @@ async function main() {
     };
     api.redraw = () => { if (page.frame) { page.draw(page.frame); } return api.drawn.length; };
     installOrbit(page, api);
+    if (new URLSearchParams(location.search).has('nows')) { api.ready = true; return; }   // drawSet only
     const ws = new WebSocket(`ws://${location.host}/ws`);
     ws.binaryType = 'arraybuffer';
     api.socket = ws;
@@ -609,6 +617,8 @@ async function main() {
                 const now = (performance.timeOrigin + performance.now()) / 1000;
                 page.frame = f;
                 api.drawn.push(f.frame);
+                api.reports.push([f.frame, f.captureTime, now, ms]);
+                if (api.reports.length > 4096) api.reports.shift();
                 times.push(performance.now());
                 while (times.length > 30) times.shift();
                 const fps = times.length > 1 ? 1000 * (times.length - 1) / (times[times.length - 1] - times[0]) : 0;
