@@ -18,6 +18,9 @@ import time
 
 import numpy as np
 
+#: The page's variants timed: (name, query); the first is the page as served.
+VARIANTS = (("as served", ""), ("every map redrawn", "&redraw=all"), ("unrolled light loop", "&unroll=1"),
+            ("weak lights as table", "&weak=table"), ("ground in one pass", "&ground=full"))
 #: Sizes of the table (the issue's floors are for these two).
 SERVE_SIZES = ((640, 360), (320, 240))
 
@@ -88,7 +91,8 @@ def page_draw_ms(browser, url: str, sets, query: str = "") -> dict:
     rows = [page.evaluate("(s) => window.envlights.drawSet(s)", _set_arg(ls)) for ls in sets + sets]
     page.close()
     rows = rows[2:]
-    return {k: float(np.median([r[k] for r in rows])) for k in ("lights", "shade", "output", "maps")}
+    return {k: float(np.median([r[k] for r in rows])) for k in ("lights", "shade", "output", "maps")} | \
+        {"total": float(np.median([r["lights"] + r["shade"] + r["output"] for r in rows]))}
 
 
 def _stream_page(browser, url: str, frames: int):
@@ -140,8 +144,7 @@ def serve_bench(source: str = "synthetic:moving-light", n: int = 72, weak: int =
                 row = {"size": f"{width}x{height}", "native_fps": native_fps(objects, cam, sets, shadow_size)}
                 log(f"  {row['size']}: native {row['native_fps']:.2f} fps")
                 with BackgroundServer(open_source(live), FrameLights(n, weak), scene) as server:
-                    for name, query in (("moved maps only", ""), ("every map redrawn", "&redraw=all"),
-                                        ("unrolled loop", "&unroll=1")):
+                    for name, query in VARIANTS:
                         row[f"draw_ms[{name}]"] = page_draw_ms(browser, server.url, sets, query)
                         log(f"  {row['size']}: page draw ({name}) {row[f'draw_ms[{name}]']}")
                     page = _stream_page(browser, server.url, frames)
@@ -224,8 +227,8 @@ def format_serve(result: dict, load: str) -> str:
     for r in result["rows"]:
         for key, v in r.items():
             if key.startswith("draw_ms["):
-                lines.append(f"{r['size']:>9} {key[8:-1]:<20} lights {v['lights']:7.1f}  shade {v['shade']:7.1f}  "
-                             f"output {v['output']:6.1f}  maps redrawn {v['maps']:.0f}")
+                lines.append(f"{r['size']:>9} {key[8:-1]:<22} total {v['total']:7.1f}  lights {v['lights']:7.1f}  "
+                             f"shade {v['shade']:7.1f}  output {v['output']:6.1f}  maps redrawn {v['maps']:.0f}")
     m = result["many"]
     lines += ["", f"{m['pages']} pages at {m['size']}: stream {m['stream_fps_n']:.1f} fps (one page {m['stream_fps_1']:.1f}), "
                   f"page fps {', '.join(f'{v:.1f}' for v in m['page_fps_n'])}; paused client: memory +"
