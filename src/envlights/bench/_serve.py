@@ -19,8 +19,9 @@ import time
 import numpy as np
 
 #: The page's variants timed: (name, query); the first is the page as served.
-VARIANTS = (("as served", ""), ("every map redrawn", "&redraw=all"), ("unrolled light loop", "&unroll=1"),
-            ("weak lights as table", "&weak=table"), ("ground in one pass", "&ground=full"))
+VARIANTS = (("as served", ""), ("every map redrawn", "&redraw=all"), ("ground full resolution", "&ground=full"),
+            ("ground split by rect", "&ground=split"), ("weak lights as table", "&weak=table"),
+            ("unrolled light loop", "&unroll=1&ground=full"))
 #: Sizes of the table (the issue's floors are for these two).
 SERVE_SIZES = ((640, 360), (320, 240))
 
@@ -88,9 +89,9 @@ def page_draw_ms(browser, url: str, sets, query: str = "") -> dict:
     page.set_default_timeout(600_000)
     page.goto(url + "?nows=1&profile=1" + query)
     page.wait_for_function("window.envlights && window.envlights.ready")
-    rows = [page.evaluate("(s) => window.envlights.drawSet(s)", _set_arg(ls)) for ls in sets + sets]
+    rows = [page.evaluate("(s) => window.envlights.drawSet(s)", _set_arg(ls)) for ls in sets]
     page.close()
-    rows = rows[2:]
+    rows = rows[1:]                                              # the first: shaders compiled, every map drawn
     return {k: float(np.median([r[k] for r in rows])) for k in ("lights", "shade", "output", "maps")} | \
         {"total": float(np.median([r["lights"] + r["shade"] + r["output"] for r in rows]))}
 

@@ -118,6 +118,9 @@ uniform vec3 eye;
 uniform vec3 flatE;                  // irradiance added unshadowed (the ground outside every shadow: see drawLinear)
 uniform int weakSH;                  // 1: the weak lights as order-2 spherical harmonics (sh), not the table
 uniform vec3 sh[9];                  // irradiance SH coefficients, the clamped cosine's A_l folded in
+uniform int outIrradiance;           // 1: write the strong lights' shadowed irradiance (the half-resolution pass)
+uniform int useHalf;                 // 1: the strong lights' irradiance from halfTex (upsampled), not the loop
+uniform sampler2D halfTex;
 uniform int isFloor;                 // 1: the ground plane y = floorY, its points found from the pixel's ray
 uniform float floorY;
 uniform vec3 camRight, camUp, camForward;
@@ -144,6 +147,8 @@ void main() {
     float c, vis, tan_theta;
 ` + body + `
     diffuse += flatE;
+    if (outIrradiance == 1) { colour = vec4(diffuse, 1.0); return; }
+    if (useHalf == 1) diffuse += textureLod(halfTex, gl_FragCoord.xy / size, 0.0).rgb;
     vec3 radiance = albedo * (1.0 / 3.14159265358979) * diffuse;
     if (hasWeak == 1 && weakSH == 0) {
         vec2 uv = (oct_encode(n) * weakRes + 1.0) / (weakRes + 2.0);
@@ -269,7 +274,13 @@ class Page {
         // weak lights as order-2 SH (default: measured 2.7 x cheaper than the table for 5000 lights, 0.3 % relative
         // RMS from it on the demo scene), or ?weak=table: the octahedral table the native renderer uses
         this.weakSH = q.get('weak') !== 'table';
-        this.groundSplit = q.get('ground') !== 'full' && !this.unroll;   // shade the ground's shadows only where
+        // the ground (most of the picture): its strong lights' shadowed irradiance at half resolution (default:
+        // measured 23 % less draw time at 320x240 for 72 + 5000 lights, relative RMS from the native renderer
+        // 1.0 % instead of 0.33 %), ?ground=full at full resolution, ?ground=split at full resolution only inside
+        // the screen rectangle where a shadow can fall
+        const ground = q.get('ground') || 'half';
+        this.groundHalf = ground === 'half' && !this.unroll;
+        this.groundSplit = ground === 'split' && !this.unroll;
         this.shCoeffs = Array.from({length: 9}, () => new THREE.Vector3());
         canvas.width = this.width; canvas.height = this.height;
         const r = this.renderer = new THREE.WebGLRenderer({canvas, antialias: false, preserveDrawingBuffer: true,
@@ -287,6 +298,9 @@ class Page {
                                                  THREE.FloatType);
         this.weakTexture.minFilter = this.weakTexture.magFilter =
             this.floatLinear ? THREE.LinearFilter : THREE.NearestFilter;
+        this.half = new THREE.WebGLRenderTarget(Math.ceil(this.width / 2), Math.ceil(this.height / 2), {
+            type: THREE.FloatType, minFilter: this.floatLinear ? THREE.LinearFilter : THREE.NearestFilter,
+            magFilter: this.floatLinear ? THREE.LinearFilter : THREE.NearestFilter, depthBuffer: true});
         this.atlas = null;
         this.cols = this.rows = 0;
         this.mapDirs = [];                // per tile: the direction its map was drawn for
@@ -313,7 +327,8 @@ class Page {
                 camUp: {value: new THREE.Vector3()}, camForward: {value: new THREE.Vector3()},
                 tanHalf: {value: new THREE.Vector2()}, size: {value: new THREE.Vector2(this.width, this.height)},
                 flatE: {value: new THREE.Vector3()}, weakSH: {value: this.weakSH ? 1 : 0},
-                sh: {value: this.shCoeffs}};
+                sh: {value: this.shCoeffs}, outIrradiance: {value: 0}, useHalf: {value: 0},
+                halfTex: {value: null}};
             const m = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: LIT_VS,
                 fragmentShader: litShader(this.nmax, this.unroll), uniforms, side: THREE.DoubleSide});
             this.litMaterials.push(m);
@@ -544,6 +559,33 @@ class Page {
         r.setClearColor(0x000000, 0);
         r.clear(true, true, false);
         const floors = this.objects.children.filter((m) => m.userData.floor);
+        for (const m of this.litMaterials) {
+            m.uniforms.outIrradiance.value = 0; m.uniforms.useHalf.value = 0;
+            m.uniforms.halfTex.value = null;     // bound while drawing into it would be a feedback loop (no draw)
+            m.uniforms.size.value.set(this.width, this.height);
+        }
+        if (this.groundHalf && floors.length && this.strongLights) {
+            // the ground's strong irradiance (the light loop) at half resolution, then every object at full
+            // resolution, the ground reading that irradiance back bilinearly
+            for (const m of this.objects.children) m.visible = m.userData.floor;
+            for (const m of floors) {
+                const u = m.userData.material.uniforms;
+                u.outIrradiance.value = 1; u.flatE.value.set(0, 0, 0); u.size.value.set(this.half.width, this.half.height);
+            }
+            r.setRenderTarget(this.half);
+            r.clear(true, true, false);
+            r.render(this.objects, this.camera);
+            for (const m of floors) {
+                const u = m.userData.material.uniforms;
+                u.outIrradiance.value = 0; u.useHalf.value = 1; u.halfTex.value = this.half.texture;
+                u.nStrong.value = 0; u.size.value.set(this.width, this.height);
+            }
+            for (const m of this.objects.children) m.visible = true;
+            r.setRenderTarget(this.hdr);
+            r.render(this.objects, this.camera);
+            this.groundPixels = this.half.width * this.half.height;
+            return;
+        }
         if (!this.groundSplit || floors.length === 0 || !this.strongLights) {
             for (const m of this.litMaterials) m.uniforms.flatE.value.set(0, 0, 0);
             r.render(this.objects, this.camera);
@@ -553,6 +595,12 @@ class Page {
         // the ground in two parts: everywhere its unshadowed irradiance (no light loop), then, inside the
         // rectangle where a shadow can fall (shadowRect), the full shading drawn over it (same depth)
         const rect = this.shadowRect(this.strongLights);
+        if (rect.w * rect.h >= 0.9 * this.width * this.height) {     // shadows reach nearly everywhere: one pass
+            for (const m of this.litMaterials) m.uniforms.flatE.value.set(0, 0, 0);
+            r.render(this.objects, this.camera);
+            this.groundPixels = this.width * this.height;
+            return;
+        }
         const e = [0, 0, 0];
         for (const [d, rgb] of this.strongLights) for (let i = 0; i < 3; ++i) e[i] += Math.max(d[1], 0) * rgb[i];
         for (const m of floors) m.visible = false;
