@@ -18,12 +18,11 @@ from serve_helpers import background_server, chromium, demo_scene, open_page, re
 from envlights.colour import luminance
 from envlights.lights import LightSet
 
-W, H = 160, 120
-
-
-@pytest.fixture(scope="module")
-def drawn():
-    """The page's last frame of a short moving-light stream (16 strong + 300 weak lights), with what it showed."""
+@pytest.fixture(scope="module", params=[(160, 120), (320, 240)], ids=["160x120", "320x240"])
+def drawn(request):
+    """The page's last frame of a short moving-light stream (16 strong + 300 weak lights), with what it showed, at
+    a size where the page shades the ground at full resolution and one where it shades its shadows at half."""
+    W, H = request.param
     with background_server("synthetic:moving-light?frames=4&width=64&degrees_per_frame=15", n=16, weak=300, width=W,
                            height=H) as server, chromium() as browser:
         page = open_page(browser, server.url)
@@ -31,7 +30,7 @@ def drawn():
         out = {"state": state, "errors": list(page.errors), "order": page.evaluate("window.envlights.drawn"),
                "status_text": page.inner_text("#status"), "last": page.evaluate("window.envlights.lastFrame().frame"),
                "linear": read_linear(page),
-               "lights": json.loads(urllib.request.urlopen(server.url + "lights/latest.json").read())}
+               "lights": json.loads(urllib.request.urlopen(server.url + "lights/latest.json").read()), "size": (W, H)}
     return out
 
 
@@ -47,6 +46,7 @@ def test_page_matches_native_renderer(drawn):
     from envlights.render import Camera
     from envlights.render.gl import Renderer
 
+    W, H = drawn["size"]
     objects, camera, *_ = demo_scene(W, H)
     cam = Camera(origin=tuple(camera["origin"]), target=tuple(camera["target"]), fov=camera["fov"], width=W,
                  height=H)

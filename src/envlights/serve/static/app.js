@@ -277,8 +277,9 @@ class Page {
         // the ground (most of the picture): its strong lights' shadowed irradiance at half resolution (default:
         // measured 23 % less draw time at 320x240 for 72 + 5000 lights, relative RMS from the native renderer
         // 1.0 % instead of 0.33 %), ?ground=full at full resolution, ?ground=split at full resolution only inside
-        // the screen rectangle where a shadow can fall
-        const ground = q.get('ground') || 'half';
+        // the screen rectangle where a shadow can fall. Below 320 pixels wide the half resolution blurs the shadow
+        // edges over too large a share of the picture (5.9 % at 160x120): full resolution there.
+        const ground = q.get('ground') || (this.width >= 320 ? 'half' : 'full');
         this.groundHalf = ground === 'half' && !this.unroll;
         this.groundSplit = ground === 'split' && !this.unroll;
         this.shCoeffs = Array.from({length: 9}, () => new THREE.Vector3());
