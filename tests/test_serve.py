@@ -247,7 +247,8 @@ def test_command_bad_input_one_line(tmp_path):
     for argv, what in ((["serve", str(tmp_path / "missing")], "missing"),
                        (["serve", "synthetic:static", "--mesh", str(tmp_path / "none.ply")], "none.ply"),
                        (["serve", "synthetic:static", "--port", "70000"], "--port 70000"),
-                       (["serve", "synthetic:static", "--weak", "-3"], "--weak -3")):
+                       (["serve", "synthetic:static", "--weak", "-3"], "--weak -3"),
+                       (["serve", "synthetic:static", "-n", "500"], "-n 500")):
         import contextlib
         import io
 

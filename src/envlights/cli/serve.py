@@ -73,9 +73,12 @@ def cmd_serve(args) -> int:
         raise EnvlightsError("envlights serve needs aiohttp: pip install 'envlights[serve]'") from None
     import asyncio
 
-    from ..serve import DEFAULT_HOST, FrameLights, Server, configure_log, is_loopback, scene_payload
+    from ..serve import DEFAULT_HOST, MAX_PAGE_STRONG, FrameLights, Server, configure_log, is_loopback, scene_payload
     from .video import _method_options, _source
 
+    if args.n > MAX_PAGE_STRONG:
+        raise EnvlightsError(f"-n {args.n}: the page takes at most {MAX_PAGE_STRONG} shadowed lights (use --weak for "
+                             f"the rest)")
     if args.weak < 0:
         raise EnvlightsError(f"--weak {args.weak}: must be >= 0")
     if not 0 <= args.port <= 65535:

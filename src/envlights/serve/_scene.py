@@ -16,6 +16,10 @@ import struct
 
 import numpy as np
 
+#: Most strong (shadowed) lights the page takes: its light data are a uniform array of 5 vec4 a light, and
+#: WebGL2 implementations give 1024 fragment uniform vectors (llvmpipe, SwiftShader: 4096; the minimum is 224).
+MAX_PAGE_STRONG = 180
+
 
 def _is_floor(o, low: float) -> bool:
     return (not o.bounded and bool(np.all(o.normals[:, 1] > 0.999))
