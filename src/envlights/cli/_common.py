@@ -6,7 +6,7 @@ import math
 
 from ..errors import EnvlightsError
 from ..io import check_outputs
-from ..maps import EnvMap
+from ..maps import LENS_MODELS, PROJECTIONS, EnvMap, corrected
 
 EPILOG = """conventions: world frame +y up; lights point from the scene towards the light; rgb is the irradiance
 on a surface facing the light (map units x sr). See CONVENTIONS.md (shared) and the README."""
@@ -78,13 +78,16 @@ def require_matplotlib(flag: str = "--plot") -> None:
 def add_map_arguments(p: argparse.ArgumentParser) -> None:
     """The options that say how to read a map (shared by every command that reads one)."""
     g = p.add_argument_group("map projection")
-    g.add_argument("--projection", choices=("latlong", "fisheye", "angular"), default="latlong",
-                   help="how the image maps to directions (default: latlong)")
+    g.add_argument("--projection", choices=PROJECTIONS, default="latlong",
+                   help="how the image maps to directions (default: latlong; dual-fisheye: a 360 camera's two "
+                        "circles, front on the left, each circle's calibration from --calibration)")
     g.add_argument("--cx", type=float, help="fisheye/angular: circle centre x in pixels (default: image centre)")
     g.add_argument("--cy", type=float, help="fisheye/angular: circle centre y in pixels (default: image centre)")
     g.add_argument("--radius", type=float, help="fisheye/angular: circle radius in pixels (default: half the shorter side)")
-    g.add_argument("--fov", type=float, help="fisheye: field of view in degrees (default 180)")
-    g.add_argument("--lens", choices=("equidistant", "equisolid"), help="fisheye lens model (default equidistant)")
+    g.add_argument("--fov", type=float, help="fisheye: field of view in degrees (default 180; dual-fisheye: of "
+                   "each circle, default 190)")
+    g.add_argument("--lens", choices=tuple(LENS_MODELS), help="fisheye lens model of the circle or of each circle "
+                   "(default equidistant; opencv and double-sphere take their coefficients from --calibration)")
     g.add_argument("--rotate", type=_floats3, metavar="YAW[,PITCH[,ROLL]]",
                    help="rotate the map (degrees; yaw about +y, pitch about +x, roll about +z)")
     g.add_argument("--calibration", metavar="FILE", help="camera calibration JSON (projection, cx, cy, radius, fov, "
@@ -111,14 +114,17 @@ def load_map(args, path):
                 setattr(args, key, value)
     if args.projection in ("fisheye", "angular"):
         params.update(cx=args.cx, cy=args.cy, radius=args.radius)
-    if args.projection == "fisheye":
+    if args.projection in ("fisheye", "dual-fisheye"):
         params.update(fov=args.fov, model=args.lens)
+        if calibration is not None:             # calibrated lens models, a dual fish-eye's circles
+            params.update({k: v for k, v in calibration.projection_options().items()
+                           if k in ("coefficients", "focal", "vignetting", "front", "back", "feather")})
     elif args.fov is not None or args.lens is not None:
-        raise EnvlightsError("--fov and --lens apply to --projection fisheye only")
-    if args.projection == "latlong" and any(v is not None for v in (args.cx, args.cy, args.radius)):
+        raise EnvlightsError("--fov and --lens apply to --projection fisheye or dual-fisheye only")
+    if args.projection in ("latlong", "dual-fisheye") and any(v is not None for v in (args.cx, args.cy, args.radius)):
         raise EnvlightsError("--cx, --cy and --radius apply to --projection fisheye or angular only")
-    envmap = EnvMap.from_file(path, projection=args.projection, rotate=args.rotate,
-                              layer=getattr(args, "layer", None), **params)
+    envmap = corrected(EnvMap.from_file(path, projection=args.projection, rotate=args.rotate,
+                                        layer=getattr(args, "layer", None), **params))
     if calibration is not None and calibration.scale is not None:
         envmap = envmap.with_rgb(envmap.rgb * calibration.scale)
     return envmap

@@ -17,7 +17,7 @@ from ..errors import EnvlightsError
 from ..sphere import (direction_to_latlong, fisheye_radius, fisheye_theta, latlong_pixel_solid_angle,
                       latlong_to_direction)
 
-PROJECTIONS = ("latlong", "fisheye", "angular")
+PROJECTIONS = ("latlong", "fisheye", "angular", "dual-fisheye")
 
 
 @dataclass(frozen=True)
@@ -190,14 +190,28 @@ class Angular:
 
 
 def make_projection(kind: str = "latlong", **params):
-    """The projection named ``kind`` ('latlong', 'fisheye', 'angular') with its parameters (None = default)."""
+    """The projection named ``kind`` ('latlong', 'fisheye', 'angular', 'dual-fisheye') with its parameters
+    (None = default); a fish-eye with a calibrated lens model is a :class:`~envlights.maps.LensFisheye`."""
     params = {k: v for k, v in params.items() if v is not None}
     if kind == "latlong":
         if params:
             raise EnvlightsError(f"the lat-long projection takes no parameters (got {', '.join(params)})")
         return LatLong()
     if kind == "fisheye":
-        return Fisheye(**params)
+        if params.get("model", "equidistant") in ("equidistant", "equisolid") and not (
+                {"coefficients", "focal", "vignetting"} & set(params)):
+            return Fisheye(**params)
+        from ._lenses import LensFisheye       # calibrated lens models (opencv, double-sphere)
+
+        return LensFisheye(**params)
+    if kind == "dual-fisheye":
+        from ._dual import DualFisheye
+
+        extra = set(params) - {"front", "back", "fov", "model", "coefficients", "feather"}
+        if extra:
+            raise EnvlightsError(f"the dual-fisheye projection takes each circle's calibration from a calibration "
+                                 f"file, not {', '.join(sorted(extra))}")
+        return DualFisheye(**params)
     if kind == "angular":
         allowed = {"cx", "cy", "radius"}
         extra = set(params) - allowed

@@ -118,10 +118,13 @@ def reduce_blocks(rgb: np.ndarray, projection, b: int):
     """
     h_in, w_in = rgb.shape[:2]
     h, w = -(-h_in // b), -(-w_in // b)
-    cx, cy, radius = projection.geometry(h_in, w_in)
-    if isinstance(projection, Fisheye):
+    if hasattr(projection, "scaled"):                  # calibrated lens models, dual fish-eye
+        proj = projection.scaled(b, h_in, w_in)
+    elif isinstance(projection, Fisheye):
+        cx, cy, radius = projection.geometry(h_in, w_in)
         proj = Fisheye(cx / b, cy / b, radius / b, projection.fov, projection.model)
     elif isinstance(projection, Angular):
+        cx, cy, radius = projection.geometry(h_in, w_in)
         proj = Angular(cx / b, cy / b, radius / b)
     else:
         raise ValueError(f"reduce_blocks: no block reduction for projection {projection.kind!r}")

@@ -24,11 +24,16 @@ from ..colour import LUMINANCE
 from ..errors import EnvlightsError
 from ..io import read_json, write_json
 from ..maps import PROJECTIONS
+from ._lenscal import lens_dict, model_dict, read_lens_fields
 
 #: Fields of a calibration file and what each holds.
-FIELDS = {"projection": "latlong, fisheye or angular", "cx": "circle centre x (pixels)",
+FIELDS = {"projection": "latlong, fisheye, angular or dual-fisheye", "cx": "circle centre x (pixels)",
           "cy": "circle centre y (pixels)", "radius": "circle radius (pixels)", "fov": "field of view (degrees)",
-          "lens": "equidistant or equisolid", "rotate": "[yaw, pitch, roll] (degrees)",
+          "lens": "equidistant, equisolid, opencv or double-sphere", "k": "opencv lens: [k1, k2, k3, k4]",
+          "xi": "double-sphere lens: xi", "alpha": "double-sphere lens: alpha",
+          "f": "focal length (pixels) or [fx, fy]", "vignetting": "[v1, v2, ...]: response 1 + v1 q^2 + v2 q^4 ...",
+          "lenses": "dual-fisheye: {front: {...}, back: {...}}", "feather": "dual-fisheye: blend ramp (degrees)",
+          "rotate": "[yaw, pitch, roll] (degrees)",
           "scale": "factor on the linear pixel values", "response": "camera response, 256 values or 256 [r, g, b]",
           "transfer": "video transfer function", "comment": "free text"}
 
@@ -48,16 +53,30 @@ class Calibration:
     response: np.ndarray | None = field(default=None, repr=False)
     transfer: str | None = None
     comment: str | None = None
+    coefficients: tuple | None = None          # the lens model's (file: k, or xi and alpha)
+    focal: tuple | None = None                 # (fx, fy) pixels (file: f)
+    vignetting: tuple | None = None
+    lenses: tuple | None = None                # dual-fisheye: (front, back) Lens
+    feather: float | None = None
 
     def projection_options(self) -> dict:
-        """``cx, cy, radius, fov, model`` of the projection (those set), as :func:`~envlights.maps.make_projection`."""
+        """``cx, cy, radius, fov, model`` of the projection (those set), as :func:`~envlights.maps.make_projection`;
+        also the lens model's ``coefficients, focal, vignetting`` and a dual fish-eye's ``front, back, feather``."""
         out = {"cx": self.cx, "cy": self.cy, "radius": self.radius}
-        if self.projection in (None, "fisheye"):
-            out.update(fov=self.fov, model=self.lens)
+        if self.projection in (None, "fisheye", "dual-fisheye"):
+            out.update(fov=self.fov, model=self.lens, coefficients=self.coefficients, focal=self.focal,
+                       vignetting=self.vignetting)
+        if self.projection == "dual-fisheye":
+            out = {k: v for k, v in out.items() if k in ("fov", "model", "coefficients")}
+            out.update(feather=self.feather, **dict(zip(("front", "back"), self.lenses or (None, None))))
         return {k: v for k, v in out.items() if v is not None}
 
     def to_dict(self) -> dict:
-        out = {k: v for k, v in asdict(self).items() if v is not None and k != "response"}
+        extra = ("response", "coefficients", "focal", "vignetting", "lenses", "lens")
+        out = {k: v for k, v in asdict(self).items() if v is not None and k not in extra}
+        out.update(model_dict(self.lens, self.coefficients, self.focal, self.vignetting))
+        if self.lenses is not None:
+            out["lenses"] = {name: lens_dict(lens) for name, lens in zip(("front", "back"), self.lenses)}
         if self.rotate is not None:
             out["rotate"] = [float(a) for a in self.rotate]
         if self.response is not None:
@@ -97,10 +116,7 @@ def parse_calibration(obj, path="calibration") -> Calibration:
         c.fov = _number(path, "fov", obj["fov"], low=0, high=360)
     if "scale" in obj:
         c.scale = _number(path, "scale", obj["scale"], positive=True)
-    if "lens" in obj:
-        if obj["lens"] not in ("equidistant", "equisolid"):
-            raise EnvlightsError(f"{path}: field 'lens' must be equidistant or equisolid, got {obj['lens']!r}")
-        c.lens = obj["lens"]
+    read_lens_fields(obj, path, c)          # lens models, a dual fish-eye's lenses (_lenscal)
     if "rotate" in obj:
         r = obj["rotate"]
         if not isinstance(r, list) or not 1 <= len(r) <= 3:
@@ -118,7 +134,7 @@ def parse_calibration(obj, path="calibration") -> Calibration:
         c.transfer = obj["transfer"]
     if "comment" in obj:
         c.comment = str(obj["comment"])
-    if c.projection not in (None, "fisheye") and (c.fov is not None or c.lens is not None):
+    if c.projection not in (None, "fisheye", "dual-fisheye") and (c.fov is not None or c.lens is not None):
         raise EnvlightsError(f"{path}: fields 'fov' and 'lens' apply to the fisheye projection only")
     if c.projection == "latlong" and any(v is not None for v in (c.cx, c.cy, c.radius)):
         raise EnvlightsError(f"{path}: fields 'cx', 'cy' and 'radius' do not apply to the latlong projection")

@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 
 from ..errors import EnvlightsError, EnvlightsWarning
-from ..maps import EnvMap, make_projection
+from ..maps import EnvMap, balance_for, make_projection
 from ..sphere import rotation_matrix
 
 #: What a source does with a frame it cannot read: warn and go on, or stop the run.
@@ -73,12 +73,18 @@ class FrameMaker:
             raise EnvlightsError(f"{label}: scale must be a positive number, got {scale}")
         self.scale = None if scale is None or scale == 1 else np.float32(scale)
         self.first: EnvMap | None = None
+        self.balance = None                   # the lenses' corrections (made with the first frame; False: none)
 
     def make(self, rgb: np.ndarray, name: str) -> EnvMap:
         """The map of a frame's linear pixels ``rgb`` ``(H, W, 3)``; ``name`` is the frame's (for messages)."""
         rgb = np.asarray(rgb, dtype=np.float32)
         if self.scale is not None:
             rgb = rgb * self.scale
+        if self.balance is None and rgb.ndim == 3:       # the lenses' vignetting, a dual fish-eye's exposures
+            self.projection.check(*rgb.shape[:2], self.label)
+            self.balance = balance_for(self.projection, *rgb.shape[:2]) or False
+        if self.balance and rgb.shape[:2] == self.balance.shape:
+            rgb = self.balance(rgb)
         if self.first is None:
             self.first = EnvMap(rgb, self.projection, self.rotation, name=self.label)
             return self.first

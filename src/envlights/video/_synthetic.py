@@ -37,6 +37,7 @@ from ..io import read_hdr
 from ..maps import EnvMap, make_projection, shipped_maps
 from ..sphere import direction_to_latlong, normalize, rotation_matrix
 from ._source import Frame, FrameSource
+from ._synthetic_lens import LensResponse, dual_lenses, take_lens_options
 
 #: The scenes of :class:`SyntheticSource`.
 SCENES = ("static", "turn", "moving-light", "lamp", "crossfade")
@@ -123,9 +124,11 @@ class SyntheticSource(FrameSource):
     width, height : int, optional
         Output size. Lat-long: ``width`` (default 256) by ``width / 2``. Fish-eye: default 256 x 256. In a spec,
         ``size=WxH`` sets both.
-    projection : {'latlong', 'fisheye'}
+    projection : {'latlong', 'fisheye', 'dual-fisheye'}
         Output projection; fish-eye options (``fov``, ``model``, ``cx``, ``cy``, ``radius``) as the core's
-        :class:`~envlights.maps.Fisheye` (default a centred 180-degree equidistant circle filling the shorter side).
+        :class:`~envlights.maps.Fisheye` (default a centred 180-degree equidistant circle filling the shorter side);
+        dual-fisheye (default 1920 x 960, two 190-degree circles) and lens options as
+        :mod:`envlights.video._synthetic_lens` (``k``, ``xi``, ``alpha``, ``back_rotate``, ``gain``, ...).
     power : float
         ``moving-light`` and ``lamp``: the light's total luminance as a multiple of the map's (default 1).
     light_size : float
@@ -154,8 +157,8 @@ class SyntheticSource(FrameSource):
             raise EnvlightsError(f"{label}: unknown synthetic scene (expected one of {', '.join(SCENES)})")
         if axis not in ("x", "y", "z"):
             raise EnvlightsError(f"{label}: axis must be x, y or z, got '{axis}'")
-        if projection not in ("latlong", "fisheye"):
-            raise EnvlightsError(f"{label}: synthetic frames are latlong or fisheye, got '{projection}'")
+        if projection not in ("latlong", "fisheye", "dual-fisheye"):
+            raise EnvlightsError(f"{label}: synthetic frames are latlong, fisheye or dual-fisheye, got '{projection}'")
         for key, value, low in (("frames", frames, 1), ("period", period, 1), ("hold", hold, 0), ("fade", fade, 1)):
             if int(value) != value or value < low:
                 raise EnvlightsError(f"{label}: {key} must be an integer >= {low}, got {value}")
@@ -166,6 +169,7 @@ class SyntheticSource(FrameSource):
             if value is not None and not value >= 0:
                 raise EnvlightsError(f"{label}: {key} must be >= 0, got {value}")
         projection_options = {k: v for k, v in projection_options.items() if v is not None}
+        lens_taken = take_lens_options(label, projection, projection_options)   # lens models, 360 cameras
         self.scene, self.name, self.fps, self.length = scene, label, float(fps), int(frames)
         self.noise = (0.02 if scene == "static" else 0.0) if noise is None else float(noise)
         self.jitter = (0.01 if scene == "static" else 0.0) if jitter is None else float(jitter)
@@ -181,13 +185,17 @@ class SyntheticSource(FrameSource):
             if height is not None and int(height) * 2 != w:
                 raise EnvlightsError(f"{label}: a lat-long frame is 2:1, got width {w} and height {height}")
             h, base_width = w // 2, w
+        elif projection == "dual-fisheye":               # two circles side by side, 1920 x 960 by default
+            w = int(width or (2 * height if height else 1920))
+            h = int(height or w // 2)
+            base_width = w                               # about as fine as the circles' pixels
         else:
             w = int(width or (height or 256))
             h = int(height or w)
             base_width = 2 * max(w, h)                   # the source about as fine as the sub-pixels
         if w < 4 or h < 2:
             raise EnvlightsError(f"{label}: frame size {w} x {h} is too small")
-        self.projection = make_projection(projection, **projection_options)
+        self.projection = dual_lenses(label, make_projection(projection, **projection_options), lens_taken, h, w)
         self.projection.check(h, w, label)
         self.shape = (h, w)
         if int(supersample) != supersample or supersample < 1:
@@ -199,6 +207,9 @@ class SyntheticSource(FrameSource):
             raise EnvlightsError(f"{label}: blur must be >= 0, got {blur}")
         if projection == "latlong":
             pixel_deg = 360.0 / w
+        elif projection == "dual-fisheye":
+            front = self.projection.lenses(h, w)[0]
+            pixel_deg = front.fov / 2.0 / front.radius
         else:
             pixel_deg = self.projection.fov / 2.0 / self.projection.geometry(h, w)[2]
         sigma = float(blur) * pixel_deg / k / (360.0 / base_width)       # in source pixels
@@ -220,6 +231,7 @@ class SyntheticSource(FrameSource):
         self._u0, self._v0 = (a.astype(np.float32) for a in direction_to_latlong(self._dirs))
         self._template = None
         self._lamp = None
+        self._response = LensResponse(label, self.projection, h, w, self.length, lens_taken)
 
     # ------------------------------------------------------------------------------------------ the scene
     def rotation(self, t: int) -> np.ndarray:
@@ -318,6 +330,9 @@ class SyntheticSource(FrameSource):
             else:
                 lobe = self._lobe(d)
             rgb = rgb + lobe[..., None] * LIGHT_COLOUR.astype(np.float32)
+        response = self._response.factor(t)             # a lens's gain, vignetting
+        if response is not None:
+            rgb = rgb * response
         if rng is not None and (self.noise or self.jitter):
             gain = np.float32(np.exp(self.jitter * rng.standard_normal())) if self.jitter else np.float32(1.0)
             if self.noise:

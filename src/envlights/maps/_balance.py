@@ -1,0 +1,200 @@
+"""Exposure matching of a dual fish-eye's two lenses and their vignetting, frame by frame.
+
+Each lens of a 360 camera meters on its own: one circle may read 0.5 EV brighter than the other, and an
+auto-exposure step may change one of them between two frames. Both see the overlap ring, so the gain of the back
+lens against the front one is measured there every frame: the ring is sampled at fixed directions (a Fibonacci
+set of the directions both lenses see, off the last pixel of each circle), each lens read there bilinearly, and
+the gain is a robust mean of the per-direction log ratios (median, then the mean of the ratios within 0.1 of it,
+so a misregistered edge or a clipped pixel does not pull it). The log gain is smoothed over time (an
+exponential average with factor ``smoothing``) except where it jumps by more than ``step_ev`` (an exposure step:
+followed at once, so no frame is made with half a correction). The back lens is scaled to the front one (the
+front lens is the reference of the calibration's ``scale``).
+
+Vignetting: each lens's relative response ``V(r / R)`` (the calibration's ``vignetting`` polynomial, or one
+fitted to a flat-field frame by :func:`fit_vignetting`) divides its pixels before the gain is measured.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..colour import LUMINANCE
+from ..errors import EnvlightsError
+from ..sphere import fibonacci_sphere
+from ._dual import bilinear, lens_pixel
+
+
+class LensBalance:
+    """Per-frame exposure matching (and vignetting correction) of a :class:`~envlights.maps.DualFisheye` frame.
+
+    Parameters
+    ----------
+    projection : DualFisheye
+    height, width : int
+        The frames' size.
+    smoothing : float
+        Weight of a new frame's log gain in the running estimate (1 = no smoothing).
+    step_ev : float
+        A change of the measured gain larger than this (EV) is an exposure step, followed at once.
+    match : bool
+        Measure and apply the gain (False: only the vignetting correction).
+    samples : int
+        Directions of the Fibonacci set the overlap is taken from (about 9 % fall in a 10-degree ring).
+
+    Attributes
+    ----------
+    gain_ev : float or None
+        The back lens's gain applied to the last frame (EV, ``log2``); None before the first frame.
+    measured_ev : float or None
+        The last frame's own measurement (before smoothing).
+    """
+
+    def __init__(self, projection, height: int, width: int, smoothing: float = 0.3, step_ev: float = 0.05,
+                 match: bool = True, samples: int = 200_000):
+        if not 0 < smoothing <= 1:
+            raise EnvlightsError(f"gain smoothing must be in (0, 1], got {smoothing}")
+        self.projection, self.shape = projection, (height, width)
+        self.smoothing, self.step_ev, self.match = float(smoothing), float(step_ev), bool(match)
+        self.gain_ev = self.measured_ev = None
+        self._vignetting = vignetting_factor(projection, height, width)
+        if projection.kind != "dual-fisheye":
+            self.match, self._pairs = False, None
+            return
+        which = projection.lens_pixels(height, width)
+        back = which == 1
+        self._back_mask = back
+        rows, cols = np.flatnonzero(back.any(axis=1)), np.flatnonzero(back.any(axis=0))
+        front_box = (which == 0)[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1] if len(rows) else None
+        self._back_box = None if front_box is None or front_box.any() else \
+            (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+        self._pairs = self._overlap(samples) if match else None
+
+    def _overlap(self, samples):
+        """Pixel coordinates in both lenses of the overlap directions: ``(xf, yf, xb, yb)``, or None."""
+        h, w = self.shape
+        d = fibonacci_sphere(samples)
+        cols = []
+        ok = np.ones(len(d), bool)
+        for k, lens in enumerate(self.projection.lenses(h, w)):
+            x, y, valid = lens_pixel(self.projection, d, k, h, w)
+            r = np.hypot(x - lens.cx, y - lens.cy)
+            ok &= valid & (r <= lens.radius - 1.5)          # off the circle's last pixel (partly covered)
+            cols += [x, y]
+        if np.count_nonzero(ok) < 16:
+            return None
+        return tuple(c[ok] for c in cols)
+
+    def measure(self, rgb) -> float | None:
+        """The back lens's gain against the front one in this frame (EV), from the overlap; None if unknown."""
+        if self._pairs is None:
+            return None
+        xf, yf, xb, yb = self._pairs
+        lum = LUMINANCE.astype(np.float32)
+        front = bilinear(rgb, xf, yf) @ lum
+        back = bilinear(rgb, xb, yb) @ lum
+        floor = 1e-6 * max(float(np.median(front)), float(np.median(back)), 1e-30)
+        ok = (front > floor) & (back > floor)
+        if np.count_nonzero(ok) < 16:
+            return None
+        r = np.log2(front[ok]) - np.log2(back[ok])
+        m = float(np.median(r))
+        near = np.abs(r - m) < 0.1
+        return float(r[near].mean()) if np.any(near) else m
+
+    def update(self, measured: float | None) -> float:
+        """The smoothed gain (EV) after a frame whose own measurement is ``measured`` (None: keep the last)."""
+        self.measured_ev = measured
+        if measured is None:
+            return self.gain_ev or 0.0
+        if self.gain_ev is None or abs(measured - self.gain_ev) > self.step_ev:
+            self.gain_ev = measured
+        else:
+            self.gain_ev += self.smoothing * (measured - self.gain_ev)
+        return self.gain_ev
+
+    def __call__(self, rgb: np.ndarray) -> np.ndarray:
+        """The frame ``rgb`` ``(H, W, 3)`` with vignetting divided out and the back lens scaled (a new array)."""
+        rgb = np.asarray(rgb, dtype=np.float32)
+        out = rgb * self._vignetting[..., None] if self._vignetting is not None else rgb.copy()
+        if not self.match:
+            return out
+        g = np.float32(2.0 ** self.update(self.measure(out)))
+        if g != 1:
+            if self._back_box is not None:
+                out[self._back_box] *= g
+            else:
+                out[self._back_mask] *= g
+        return out
+
+
+def _lenses_and_pixels(projection, height, width):
+    """The lenses of a fish-eye or dual fish-eye projection and each pixel's lens (-1: none)."""
+    if projection.kind == "dual-fisheye":
+        return projection.lenses(height, width), projection.lens_pixels(height, width)
+    lens = projection.lens(height, width)
+    y, x = np.meshgrid(np.arange(height) + 0.5, np.arange(width) + 0.5, indexing="ij")
+    return (lens,), np.where(np.hypot(x - lens.cx, y - lens.cy) <= lens.radius, 0, -1).astype(np.int8)
+
+
+def vignetting_factor(projection, height: int, width: int) -> np.ndarray | None:
+    """``1 / V`` per pixel ``(H, W)`` float32 of the lenses' vignetting laws; None where no lens has one."""
+    if not any(getattr(lens, "vignetting", ()) for lens in _lens_list(projection, height, width)):
+        return None
+    lenses, which = _lenses_and_pixels(projection, height, width)
+    y, x = np.meshgrid(np.arange(height) + 0.5, np.arange(width) + 0.5, indexing="ij")
+    inv = np.ones((height, width), np.float32)
+    for k, lens in enumerate(lenses):
+        if lens.vignetting:
+            sel = which == k
+            v = lens.vignetting_at(x[sel], y[sel])
+            if np.any(v <= 0):
+                raise EnvlightsError(f"lens {k}: the vignetting law is not positive inside the circle")
+            inv[sel] = (1.0 / v).astype(np.float32)
+    return inv
+
+
+def _lens_list(projection, height, width):
+    if projection.kind == "dual-fisheye":
+        return projection.lenses(height, width)
+    return (projection,) if projection.kind == "fisheye" else ()
+
+
+def balance_for(projection, height: int, width: int):
+    """A :class:`LensBalance` for frames of this projection, or None where there is nothing to correct (a
+    lat-long or probe map, a fish-eye without a vignetting law)."""
+    if projection.kind == "dual-fisheye":
+        return LensBalance(projection, height, width)
+    if vignetting_factor(projection, height, width) is not None:
+        return LensBalance(projection, height, width, match=False)
+    return None
+
+
+def corrected(envmap):
+    """A still map with its lenses' vignetting divided out and a dual fish-eye's back lens matched to the front."""
+    balance = balance_for(envmap.projection, *envmap.shape)
+    return envmap if balance is None else envmap.with_rgb(balance(envmap.rgb))
+
+
+def fit_vignetting(flat, projection, degree: int = 3) -> tuple:
+    """Vignetting polynomials ``(v1, v2, ...)`` of each lens from a flat-field frame (a uniform field).
+
+    Each lens's pixels (off the last two pixels of the circle) are divided by the mean of its central ones
+    (``r / R < 0.1``) and ``V(q) = 1 + v1 q^2 + ... + v_degree q^(2 degree)`` is fitted by least squares.
+    Returns one tuple of coefficients per lens (front, back).
+    """
+    img = np.asarray(flat, dtype=np.float64)
+    lum = img @ LUMINANCE if img.ndim == 3 else img
+    h, w = lum.shape
+    which = projection.lens_pixels(h, w)
+    y, x = np.meshgrid(np.arange(h) + 0.5, np.arange(w) + 0.5, indexing="ij")
+    out = []
+    for k, lens in enumerate(projection.lenses(h, w)):
+        q = np.hypot(x - lens.cx, y - lens.cy) / lens.radius
+        sel = (which == k) & (q <= 1.0 - 2.0 / lens.radius)
+        centre = sel & (q < 0.1)
+        if not np.any(centre) or not lum[centre].mean() > 0:
+            raise EnvlightsError("flat field: a lens's centre is dark (not a flat-field frame)")
+        v = lum[sel] / lum[centre].mean()
+        a = np.stack([q[sel] ** (2 * (i + 1)) for i in range(degree)], axis=1)
+        coef, *_ = np.linalg.lstsq(a, v - 1.0, rcond=None)
+        out.append(tuple(float(c) for c in coef))
+    return tuple(out)

@@ -1,0 +1,101 @@
+"""What a synthetic source needs for calibrated lenses and 360 cameras: lens options, per-lens exposure.
+
+:class:`~envlights.video.SyntheticSource` renders a frame by looking up every pixel's direction in the source map,
+so any projection works as it is; this module turns the spec's lens options into projection parameters and makes
+the per-pixel response that a real camera would add: a dual fish-eye's back lens ``gain`` EV brighter than the front
+one (and ``gain_step`` EV more from frame ``step_frame`` on: an auto-exposure step), and each lens's vignetting
+(the calibration's law, multiplied in so that the reader's correction divides it out).
+
+Spec options (``synthetic:NAME?projection=dual-fisheye&...``): ``k=K1,K2,K3,K4`` (``lens=opencv``), ``xi``,
+``alpha`` (``lens=double-sphere``), ``front_rotate`` / ``back_rotate = YAW,PITCH,ROLL`` (degrees: each lens's
+rotation in the rig), ``gain``, ``gain_step``, ``step_frame``, ``feather``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import EnvlightsError
+from ..maps import Lens, vignetting_factor
+from ..sphere import rotation_matrix
+
+#: Options this module takes out of a synthetic source's options.
+LENS_OPTIONS = ("k", "xi", "alpha", "front_rotate", "back_rotate", "gain", "gain_step", "step_frame")
+
+
+def _floats(label, key, value, n=None) -> tuple:
+    if isinstance(value, (int, float)):
+        value = (value,)
+    if isinstance(value, str):
+        try:
+            value = tuple(float(v) for v in value.split(","))
+        except ValueError:
+            raise EnvlightsError(f"{label}: {key} must be comma-separated numbers, got '{value}'") from None
+    value = tuple(float(v) for v in value)
+    if (n is not None and len(value) != n) or not np.all(np.isfinite(value)):
+        raise EnvlightsError(f"{label}: {key} must be {n or 'some'} finite numbers, got {value}")
+    return value
+
+
+def take_lens_options(label: str, projection: str, options: dict) -> dict:
+    """Remove :data:`LENS_OPTIONS` from ``options`` (in place): the lens coefficients go back in as
+    ``coefficients``; returns the rest (rotations, gains) for :func:`dual_lenses` and :class:`LensResponse`."""
+    taken = {k: options.pop(k) for k in LENS_OPTIONS if k in options and options[k] is not None}
+    if "k" in taken:
+        options["coefficients"] = _floats(label, "k", taken.pop("k"), 4)
+    if "xi" in taken or "alpha" in taken:
+        if not ("xi" in taken and "alpha" in taken):
+            raise EnvlightsError(f"{label}: the double-sphere lens needs both xi and alpha")
+        options["coefficients"] = (float(taken.pop("xi")), float(taken.pop("alpha")))
+    if projection != "dual-fisheye" and set(taken) & {"front_rotate", "back_rotate", "gain", "gain_step"}:
+        raise EnvlightsError(f"{label}: {', '.join(sorted(taken))} apply to projection=dual-fisheye only")
+    return taken
+
+
+def dual_lenses(label: str, projection, taken: dict, height: int, width: int):
+    """The dual fish-eye ``projection`` with the lens rotations of ``taken`` (front_rotate, back_rotate)."""
+    from dataclasses import replace
+
+    if projection.kind != "dual-fisheye" or not {"front_rotate", "back_rotate"} & set(taken):
+        return projection
+    lenses = []
+    for lens, key in zip(projection.lenses(height, width), ("front_rotate", "back_rotate")):
+        if key in taken:
+            angles = _floats(label, key, taken[key])
+            if not 1 <= len(angles) <= 3:
+                raise EnvlightsError(f"{label}: {key} must be YAW[,PITCH[,ROLL]] in degrees")
+            r = rotation_matrix(*(angles + (0.0,) * (3 - len(angles))))
+            lens = replace(lens, rotation=tuple((r @ lens.matrix).ravel()))
+        lenses.append(lens)
+    return replace(projection, front=lenses[0], back=lenses[1])
+
+
+class LensResponse:
+    """Per-pixel factor a camera puts on the radiance: the back lens's gain and the lenses' vignetting."""
+
+    def __init__(self, label: str, projection, height: int, width: int, length: int, taken: dict):
+        self.gain = float(taken.get("gain", 0.0))
+        self.step = float(taken.get("gain_step", 0.0))
+        self.step_frame = int(taken.get("step_frame", length // 2))
+        for key, value in (("gain", self.gain), ("gain_step", self.step)):
+            if not np.isfinite(value) or abs(value) > 10:
+                raise EnvlightsError(f"{label}: {key} must be a number of EV within +-10, got {value}")
+        inv = vignetting_factor(projection, height, width)
+        self._vignetting = None if inv is None else (1.0 / inv).astype(np.float32)
+        self._back = None
+        if projection.kind == "dual-fisheye" and (self.gain or self.step):
+            self._back = (projection.lens_pixels(height, width) == 1)
+        self._cache = {}
+
+    def factor(self, t: int) -> np.ndarray | None:
+        """``(H, W, 1)`` float32 factor of frame ``t``, or None where it is 1 everywhere."""
+        ev = self.gain + (self.step if t >= self.step_frame else 0.0)
+        if ev not in self._cache:
+            f = None if self._vignetting is None else self._vignetting.copy()
+            if self._back is not None and ev:
+                f = np.ones(self._back.shape, np.float32) if f is None else f
+                f[self._back] *= np.float32(2.0 ** ev)
+            self._cache[ev] = None if f is None else f[..., None]
+        return self._cache[ev]
+
+
+__all__ = ["Lens", "LENS_OPTIONS", "take_lens_options", "dual_lenses", "LensResponse"]
