@@ -177,8 +177,9 @@ def corrected(envmap):
 def fit_vignetting(flat, projection, degree: int = 3) -> tuple:
     """Vignetting polynomials ``(v1, v2, ...)`` of each lens from a flat-field frame (a uniform field).
 
-    Each lens's pixels (off the last two pixels of the circle) are divided by the mean of its central ones
-    (``r / R < 0.1``) and ``V(q) = 1 + v1 q^2 + ... + v_degree q^(2 degree)`` is fitted by least squares.
+    Each lens's pixels (off the last two pixels of the circle) are fitted by least squares with
+    ``c0 V(q) = c0 (1 + v1 q^2 + ... + v_degree q^(2 degree))``, ``c0`` the field's level (so the law's value at
+    the centre is 1 by construction, not by the mean of the central pixels).
     Returns one tuple of coefficients per lens (front, back).
     """
     img = np.asarray(flat, dtype=np.float64)
@@ -193,8 +194,7 @@ def fit_vignetting(flat, projection, degree: int = 3) -> tuple:
         centre = sel & (q < 0.1)
         if not np.any(centre) or not lum[centre].mean() > 0:
             raise EnvlightsError("flat field: a lens's centre is dark (not a flat-field frame)")
-        v = lum[sel] / lum[centre].mean()
-        a = np.stack([q[sel] ** (2 * (i + 1)) for i in range(degree)], axis=1)
-        coef, *_ = np.linalg.lstsq(a, v - 1.0, rcond=None)
-        out.append(tuple(float(c) for c in coef))
+        a = np.stack([q[sel] ** (2 * i) for i in range(degree + 1)], axis=1)    # c0 (1 + v1 q^2 + ...)
+        coef, *_ = np.linalg.lstsq(a, lum[sel] / lum[centre].mean(), rcond=None)
+        out.append(tuple(float(c / coef[0]) for c in coef[1:]))
     return tuple(out)

@@ -85,7 +85,7 @@ def _rotation(obj: dict, path: str) -> tuple:
         values = _nums(path, "rotate", obj["rotate"])
         if not 1 <= len(values) <= 3:
             raise EnvlightsError(f"{path}: field 'rotate' must be [yaw, pitch, roll] in degrees")
-        return tuple(rotation_matrix(*(values + (0.0,) * (3 - len(values)))).ravel())
+        return tuple(float(v) for v in rotation_matrix(*(values + (0.0,) * (3 - len(values)))).ravel())
     if "rotation" in obj:
         rows = obj["rotation"]
         if not isinstance(rows, list) or len(rows) != 3:
@@ -94,8 +94,8 @@ def _rotation(obj: dict, path: str) -> tuple:
         if not (np.allclose(m @ m.T, np.eye(3), atol=1e-4) and np.linalg.det(m) > 0):
             raise EnvlightsError(f"{path}: field 'rotation' is not a rotation matrix (orthonormal, determinant +1)")
         u, _, vt = np.linalg.svd(m)                     # the nearest exact rotation
-        return tuple((u @ vt).ravel())
-    return tuple(np.eye(3).ravel())
+        return tuple(float(v) for v in (u @ vt).ravel())
+    return tuple(float(v) for v in np.eye(3).ravel())
 
 
 def parse_lens(obj, path: str) -> Lens:
@@ -170,5 +170,5 @@ def lens_dict(lens: Lens) -> dict:
     out.update(model_dict(lens.model, lens.coefficients, lens.focal, lens.vignetting))
     m = np.asarray(lens.rotation).reshape(3, 3)
     if not np.allclose(m, np.eye(3), atol=1e-12):
-        out["rotation"] = [[round(float(v), 10) for v in row] for row in m]
+        out["rotation"] = [[float(v) for v in row] for row in m]
     return out
