@@ -181,3 +181,46 @@ def test_video_command_reads_a_dual_fisheye_file(tmp_path, capsys):
     for s in sets:
         assert np.allclose(np.array(s["total_rgb"]) / truth, 1.0, atol=0.01)
         assert np.allclose(np.sum([light["rgb"] for light in s["lights"]], axis=0) / truth, 1.0, atol=0.01)
+
+
+# ------------------------------------------------------------------------------------------ calibrate
+def _perturbed_frame(width, back_rotate, gain=0.5, noise=0.01):
+    src = _quiet(parse_synthetic, f"synthetic:static?projection=dual-fisheye&width={width}&frames=1&noise={noise}"
+                                  f"&jitter=0&gain={gain}&back_rotate={back_rotate}")
+    truth = src.projection.lenses(width // 2, width)[1].matrix
+    return src.render(0, np.random.default_rng(0)), truth
+
+
+def _angle(a, b):
+    return float(np.degrees(np.arccos(np.clip((np.trace(a.T @ b) - 1) / 2, -1, 1))))
+
+
+def test_calibrate_dual_fisheye_finds_both_circles_and_the_relative_rotation(tmp_path, capsys):
+    """A 1920 x 960 frame whose back lens is turned 2.7 degrees from back-to-back (and reads 0.5 EV brighter, 1 %
+    noise): the command finds both circles (within 0.3 px) and the rotation within the issue's 0.1 degrees."""
+    from envlights.io import write_exr
+
+    rgb, truth = _perturbed_frame(1920, "2,-1.5,1")
+    frame = tmp_path / "frame.exr"
+    write_exr(frame, rgb)
+    out = tmp_path / "cal.json"
+    code, text, err = _run(["calibrate", "--projection", "dual-fisheye", frame, "-o", out], capsys)
+    assert code == 0, err
+    assert "back lens turned" in text
+    cal = load_calibration(out)
+    front, back = cal.lenses
+    assert abs(front.cx - 480) < 0.3 and abs(front.cy - 480) < 0.3 and abs(front.radius - 480) < 0.3
+    assert abs(back.cx - 1440) < 0.3 and abs(back.cy - 480) < 0.3 and abs(back.radius - 480) < 0.3
+    assert _angle(back.matrix, truth) < 0.1 and _angle(front.matrix, np.eye(3)) == 0.0
+
+
+def test_calibrate_dual_recovers_the_gain_and_refuses_a_frame_without_two_circles(tmp_path, capsys):
+    from envlights.video import calibrate_dual
+
+    rgb, truth = _perturbed_frame(1920, "-1,0.5,-2.5")
+    found = calibrate_dual(rgb)
+    assert abs(found.gain_ev + 0.5) < 0.02 and _angle(found.calibration.lenses[1].matrix, truth) < 0.1
+    half = rgb.copy()
+    half[:, 960:] = 0
+    with pytest.raises(EnvlightsError, match="back"):
+        calibrate_dual(half)

@@ -44,9 +44,13 @@ def add_parser(sub) -> None:
                                    "--calibration reads.", epilog=EPILOG)
     s.add_argument("frame", help="an HDR frame (.exr, .hdr, .pfm), a folder of frames or a video file "
                                  "(its first frame)")
+    s.add_argument("--projection", choices=("fisheye", "dual-fisheye"), default="fisheye",
+                   help="fisheye (one circle, default) or dual-fisheye (a 360 camera's two circles side by side: "
+                        "both circles, and the back lens's rotation refined from the overlap)")
     s.add_argument("--lens", choices=("equidistant", "equisolid"), default="equidistant",
                    help="lens model (default equidistant)")
-    s.add_argument("--fov", type=float, default=180.0, help="field of view of the circle in degrees (default 180)")
+    s.add_argument("--fov", type=float, help="field of view of the circle in degrees (default 180; dual-fisheye: "
+                   "of each circle, default 190)")
     s.add_argument("--rotate", type=_floats3, metavar="YAW[,PITCH[,ROLL]]", help="camera orientation (degrees)")
     s.add_argument("--threshold", type=float, help="luminance above which a pixel is inside the circle")
     s.add_argument("--known-luminance", type=_known, metavar="X,Y,W,H,CD_M2",
@@ -79,6 +83,8 @@ def _read_8bit(path) -> np.ndarray:
 
 def cmd_calibrate(args) -> int:
     check_writable(args.output, source_files(args.frame))
+    if args.fov is None:
+        args.fov = 190.0 if args.projection == "dual-fisheye" else 180.0
     if not 0 < args.fov <= 360:
         raise EnvlightsError(f"--fov must be in (0, 360] degrees, got {args.fov}")
     if args.scale is not None and args.known_luminance is not None:
@@ -86,6 +92,8 @@ def cmd_calibrate(args) -> int:
     if (args.bracket is None) != (args.times is None):
         raise EnvlightsError("--bracket and --times go together")
     rgb = _first_frame(args.frame)
+    if args.projection == "dual-fisheye":
+        return _dual(args, rgb)
     cx, cy, radius = find_image_circle(rgb, threshold=args.threshold)
     cal = Calibration(projection="fisheye", cx=round(cx, 3), cy=round(cy, 3), radius=round(radius, 3),
                       fov=args.fov, lens=args.lens, rotate=args.rotate)
@@ -103,4 +111,29 @@ def cmd_calibrate(args) -> int:
           f"{rgb.shape[1]} x {rgb.shape[0]} frame; {args.lens} {args.fov:g} degrees"
           + (f"; scale {cal.scale:.6g}" if cal.scale is not None else "")
           + ("; response from a bracket of {}".format(len(args.bracket)) if args.bracket else ""))
+    return 0
+
+
+def _dual(args, rgb) -> int:
+    """``--projection dual-fisheye``: both circles and the back lens's rotation (envlights.video.calibrate_dual)."""
+    from ..video import calibrate_dual
+
+    if args.scale is not None and not args.scale > 0:
+        raise EnvlightsError(f"--scale must be positive, got {args.scale}")
+    found = calibrate_dual(rgb, fov=args.fov, model=args.lens, threshold=args.threshold)
+    cal = found.calibration
+    cal.rotate = args.rotate
+    if args.known_luminance is not None:
+        *region, cd = args.known_luminance
+        cal.scale = scale_from_luminance(rgb, region, cd)
+    elif args.scale is not None:
+        cal.scale = args.scale
+    if args.bracket is not None:
+        cal.response = calibrate_response([_read_8bit(p) for p in args.bracket], args.times)
+    save_calibration(args.output, cal)
+    front, back = cal.lenses
+    print(f"{args.output}: front circle ({front.cx:.2f}, {front.cy:.2f}) r {front.radius:.2f} px, back circle "
+          f"({back.cx:.2f}, {back.cy:.2f}) r {back.radius:.2f} px of a {rgb.shape[1]} x {rgb.shape[0]} frame; "
+          f"{args.lens} {args.fov:g} degrees; back lens turned {found.rotation_deg:.3f} degrees from back-to-back "
+          f"(overlap: {found.samples} directions, gain {found.gain_ev:+.3f} EV, residual {found.residual:.4f})")
     return 0

@@ -7,13 +7,15 @@ camera calibration. Every source is a :class:`FrameSource`: an iterator of :clas
 - :class:`CameraSource` -- a camera through OpenCV, optionally bracketed and merged to HDR (Debevec);
 - :class:`SyntheticSource` -- sequences made from a real map (static, turn, moving-light, lamp, crossfade);
 - calibration: :func:`find_image_circle`, :class:`Calibration` files, :func:`calibrate_response`,
-  :func:`merge_exposures`, :func:`scale_from_luminance`;
+  :func:`merge_exposures`, :func:`scale_from_luminance`; a dual fish-eye's circles and lens rotation
+  (:func:`calibrate_dual`);
 - :class:`PreviewWriter` -- a video of the frames with their lights drawn over them.
 """
 from ._calibration import (FIELDS, Calibration, calibrate_response, check_response, find_image_circle,
                            load_calibration, merge_exposures, parse_calibration, save_calibration,
                            scale_from_luminance)
 from ._camera import CameraSource
+from ._dualcal import DualCalibration, calibrate_dual, find_circles
 from ._common import ON_ERROR, FrameMaker, natural_key
 from ._file import VideoSource
 from ._folder import FolderSource
@@ -28,4 +30,4 @@ __all__ = ["Frame", "FrameSource", "open_source", "FolderSource", "VideoSource",
            "SCENES", "parse_synthetic", "PreviewWriter", "FrameMaker", "ON_ERROR", "natural_key", "Calibration",
            "FIELDS", "load_calibration", "save_calibration", "parse_calibration", "check_response",
            "find_image_circle", "calibrate_response", "merge_exposures", "scale_from_luminance", "TRANSFERS",
-           "PRIMARIES", "to_linear", "ycbcr_to_rgb"]
+           "PRIMARIES", "to_linear", "ycbcr_to_rgb", "calibrate_dual", "find_circles", "DualCalibration"]
