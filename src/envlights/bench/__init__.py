@@ -11,12 +11,15 @@
   that ``bench quality`` and ``bench speed`` print after their own;
 - :func:`batch_throughput` -- ``envlights bench batch``: maps a second on 1 and 2 local Dask workers, the
   scheduler's overhead per task;
+- :func:`cameras_bench` -- ``envlights bench cameras``: dual fish-eye and fish-eye frames against their lat-long
+  (irradiance, seam, lens rotation, a sun on the seam, speed);
 - ``envlights bench render`` runs :func:`envlights.render.bench_render` (Mitsuba 3 references);
   ``--renderer gl``: :func:`gl_speed`, :func:`gl_baseline` and :func:`gl_accuracy` (the real-time renderer,
   :mod:`envlights.render.gl`).
 """
 from ._batch import batch_throughput, format_batch, make_maps
 from ._bigmaps import BIG_CASES, big_map, big_maps, format_big
+from ._cameras import cameras_bench, format_cameras
 from ._common import default_maps, machine, parse_method, resized
 from ._gl import (SPEED_COUNTS, SPEED_SIZES, format_gl_accuracy, format_gl_speed, gl_accuracy, gl_baseline,
                   gl_cuts_speed, gl_floors, gl_speed, load_average, upper_hemisphere)
@@ -36,4 +39,4 @@ __all__ = ["speed", "format_speed", "quality", "format_quality", "format_targets
            "lights_quality", "lights_speed", "format_lights", "format_accurate_vs_variance_min", "accurate_steps",
            "format_accurate_steps", "batch_throughput", "format_batch", "make_maps", "gl_speed", "gl_accuracy",
            "gl_baseline", "format_gl_speed", "format_gl_accuracy", "gl_floors", "load_average", "gl_cuts_speed",
-           "upper_hemisphere", "SPEED_SIZES", "SPEED_COUNTS"]
+           "upper_hemisphere", "SPEED_SIZES", "SPEED_COUNTS", "cameras_bench", "format_cameras"]

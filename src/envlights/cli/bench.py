@@ -123,6 +123,14 @@ def add_parser(sub) -> None:
     v.set_defaults(func=cmd_bench_video)
 
 
+    cam = bsub.add_parser("cameras", help="360 dual fish-eye and fish-eye frames against their lat-long: "
+                          "irradiance, seam, rotation, sun on the seam, speed (issue 19's floors)")
+    cam.add_argument("--hdri", metavar="DIR", help="folder of the lat-long maps (default ../shared/data/hdri; "
+                     "the shipped city.exr where it is missing)")
+    cam.add_argument("--quick", action="store_true", help="one map only")
+    cam.add_argument("--json", help="also write the results as JSON")
+    cam.set_defaults(func=cmd_bench_cameras)
+
     bb = bsub.add_parser("batch", help="batch throughput on 1 and 2 local Dask workers, scheduler overhead",
                          description="Time the batch's map task over COUNT maps (made from the shipped maps) on a "
                                      "local Dask cluster of 1, then 2 worker processes (127.0.0.1), after a warm-up; "
@@ -369,6 +377,19 @@ def cmd_bench_video(args) -> int:
         print(format_floors(res["floors"]))
         print("\nspeed (threadpoolctl: one thread) and memory")
         print(format_speed(res["speed"], res["memory"]))
+        if args.json:
+            write_json(args.json, res)
+    return 0
+
+
+def cmd_bench_cameras(args) -> int:
+    from ..bench import cameras_bench, format_cameras
+
+    with OutputPlan({"--json": args.json}):
+        res = cameras_bench(args.hdri, quick=args.quick, progress=lambda s: print(s, file=sys.stderr))
+        print(f"envlights bench cameras -- maps {', '.join(res['maps'])} -- {res['machine']}; load average "
+              f"{res['load'][0]:.2f} before, {res['load_after'][0]:.2f} after")
+        print(format_cameras(res))
         if args.json:
             write_json(args.json, res)
     return 0

@@ -234,6 +234,10 @@ class SyntheticSource(FrameSource):
         self._response = LensResponse(label, self.projection, h, w, self.length, lens_taken)
 
     # ------------------------------------------------------------------------------------------ the scene
+    def source_map(self, k: int = 0) -> EnvMap:
+        """The (pre-filtered) lat-long map the frames are rendered from (``k = 1``: crossfade's second map)."""
+        return EnvMap(self._maps[k][1:-1, 1:-1], name=self.name)
+
     def rotation(self, t: int) -> np.ndarray:
         """World rotation of the map at frame ``t`` (the ``turn`` scene; identity otherwise)."""
         if self.scene != "turn":

@@ -1,0 +1,244 @@
+"""``envlights bench cameras``: 360 dual fish-eye frames and single fish-eyes against the lat-long they show.
+
+Every figure of issue 19's "Measure it", on synthetic frames (:class:`envlights.video.SyntheticSource`) made from
+maps of ``../shared/data/hdri`` -- the shipped ``city`` (the project's defaults were chosen on the shipped maps)
+and maps never tuned on (``courtyard``, ``sunrise``, ...):
+
+* **irradiance** -- lights from a 1920 x 960 dual fish-eye frame (two 190-degree equidistant circles, 1 % noise)
+  and from the lat-long it was made from, each against the lat-long's exact irradiance on 500 normals (relative
+  RMS of the luminance): the ratio, floor 1.1, for 64 and 256 lights (``accurate``); the same for a 960 x 960
+  180-degree fish-eye against the upper half of the lat-long;
+* **seam** -- a uniform sky with the back lens 0.5 EV brighter: the merged map after exposure matching within 1 %
+  of uniform everywhere (the overlap ring included), the gain measured within 0.02 EV (1 % noise);
+* **rotation** -- the back lens turned about 3 degrees from back-to-back: ``calibrate_dual`` finds the turn within
+  0.1 degrees;
+* **sun behind the seam** -- a small sun (1.5 degrees, 5 x the map's luminance) in the middle of the overlap
+  ring: the lights near it form one cluster (2.5-degree single linkage), not one per lens;
+* **speed** -- a 1920 x 960 dual fish-eye frame to the default stream's 72 lights and 5000 progressive weak lights
+  on one core (threadpoolctl), lens matching included: frames/s, floor 20.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..colour import luminance
+from ..lights import generate_lights
+from ..maps import EnvMap, LatLongMerge, LensBalance
+from ..metrics import exact_irradiance, relative_rms
+from ..sphere import fibonacci_sphere, normalize
+from ._common import machine
+
+#: Maps the defaults were tuned on (shipped), and maps of ../shared/data/hdri that were not.
+TUNED = ("city.exr",)
+HOLDOUT = ("courtyard.exr", "sunrise.exr")
+
+#: The issue's floors.
+RATIO_FLOOR, SEAM_FLOOR, GAIN_FLOOR, ROTATION_FLOOR, FPS_FLOOR = 1.1, 0.01, 0.02, 0.1, 20.0
+
+
+def bench_maps(folder=None) -> list[Path]:
+    """The bench's maps: :data:`TUNED` and :data:`HOLDOUT` from ``folder`` (default ``../shared/data/hdri``), or
+    the shipped ``city.exr`` alone where the folder is missing."""
+    from ..maps import shipped_maps
+
+    folder = Path(folder) if folder is not None else Path("../shared/data/hdri")
+    found = [folder / n for n in TUNED + HOLDOUT if (folder / n).is_file()]
+    return found or [p for p in shipped_maps() if p.name == "city.exr"]
+
+
+def _source(path, projection, width, height=None, noise=0.01, **options):
+    import warnings
+
+    from ..errors import EnvlightsWarning
+    from ..video import SyntheticSource
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", EnvlightsWarning)
+        return SyntheticSource("static", projection=projection, map=str(path), width=width, height=height,
+                               noise=noise, jitter=0.0, frames=1, **options)
+
+
+def _error(lights, normals, truth):
+    return relative_rms(luminance(lights.irradiance(normals)), luminance(truth))
+
+
+def irradiance_rows(paths, counts=(64, 256), normals=500, progress=print) -> list[dict]:
+    """Dual fish-eye vs lat-long and single fish-eye vs upper half, per map and light count."""
+    nrm = fibonacci_sphere(normals)
+    rows, dual_geometry, fish_geometry = [], None, None
+    for path in paths:
+        src = _source(path, "dual-fisheye", 1920)
+        rgb = src.render(0, np.random.default_rng(1))
+        dual_geometry = dual_geometry.with_rgb(rgb) if dual_geometry is not None else EnvMap(rgb, src.projection)
+        frame = dual_geometry.with_rgb(LensBalance(src.projection, *rgb.shape[:2])(rgb))
+        ll = src.source_map()
+        truth = exact_irradiance(ll, nrm)
+        fsrc = _source(path, "fisheye", 960, 960)
+        frgb = fsrc.render(0, np.random.default_rng(2))
+        fish_geometry = fish_geometry.with_rgb(frgb) if fish_geometry is not None else EnvMap(frgb, fsrc.projection)
+        up = fsrc.source_map()
+        upper = up.rgb.copy()
+        upper[up.shape[0] // 2:] = 0.0
+        upper_map = EnvMap(upper, name="upper")
+        up_truth = exact_irradiance(upper_map, nrm)
+        for n in counts:
+            e_ll = _error(generate_lights(ll, n), nrm, truth)
+            e_dual = _error(generate_lights(frame, n), nrm, truth)
+            e_up = _error(generate_lights(upper_map, n), nrm, up_truth)
+            e_fish = _error(generate_lights(fish_geometry, n), nrm, up_truth)
+            for what, a, b in (("dual fish-eye 1920x960 vs lat-long", e_dual, e_ll),
+                               ("fish-eye 960x960 vs upper half", e_fish, e_up)):
+                rows.append(dict(map=Path(path).stem, tuned=Path(path).name in TUNED, what=what, n=n, camera=a,
+                                 latlong=b, ratio=a / b, ok=a / b <= RATIO_FLOOR))
+            progress(f"  {Path(path).stem} n={n}: dual {e_dual:.5f} / lat-long {e_ll:.5f}, fish-eye {e_fish:.5f} "
+                     f"/ upper half {e_up:.5f}")
+    return rows
+
+
+def seam_row() -> dict:
+    """Uniform sky, back lens +0.5 EV: merged map's largest deviation from uniform, and the gain measured."""
+    from ..maps import DualFisheye
+
+    proj = DualFisheye()
+    rgb = np.ones((960, 1920, 3), np.float32)
+    rgb[:, 960:] *= np.float32(2 ** 0.5)
+    balance = LensBalance(proj, 960, 1920)
+    fixed = EnvMap(balance(rgb), proj)
+    merged = LatLongMerge(fixed, 1024)(fixed)
+    deviation = float(np.abs(merged.rgb - 1.0).max())
+    noisy = rgb * (1 + 0.01 * np.random.default_rng(3).standard_normal(rgb.shape)).astype(np.float32)
+    measured = LensBalance(proj, 960, 1920).measure(noisy)
+    gain_error = abs(measured + 0.5)
+    return dict(deviation=deviation, gain_ev=measured, gain_error=gain_error,
+                ok=deviation <= SEAM_FLOOR and gain_error <= GAIN_FLOOR)
+
+
+def rotation_rows(paths, turns=((2.0, -2.0, 1.0), (-1.5, 1.0, -2.4))) -> list[dict]:
+    """The back lens turned by ``turns`` (yaw, pitch, roll degrees, about 3 degrees each): the error left."""
+    from ..video import calibrate_dual
+
+    rows = []
+    for path in paths:
+        for turn in turns:
+            src = _source(path, "dual-fisheye", 1920, back_rotate=",".join(str(a) for a in turn), gain=0.5)
+            truth = src.projection.lenses(960, 1920)[1].matrix
+            found = calibrate_dual(src.render(0, np.random.default_rng(4)))
+            got = found.calibration.lenses[1].matrix
+            err = float(np.degrees(np.arccos(np.clip((np.trace(got.T @ truth) - 1) / 2, -1, 1))))
+            size = float(np.degrees(np.arccos(np.clip((np.trace(truth) - 1) / 2, -1, 1))))
+            rows.append(dict(map=Path(path).stem, turn=size, error=err, gain_ev=found.gain_ev,
+                             ok=err <= ROTATION_FLOOR))
+    return rows
+
+
+def _clusters(directions, link_deg) -> np.ndarray:
+    """Single-linkage cluster label of each direction (angles under ``link_deg`` joined)."""
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    chord = 2 * np.sin(np.radians(link_deg) / 2)
+    pairs = cKDTree(directions).query_pairs(chord, output_type="ndarray")
+    import scipy.sparse as sp
+
+    n = len(directions)
+    graph = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) else \
+        sp.coo_matrix((n, n))
+    return connected_components(graph, directed=False)[1]
+
+
+def seam_sun_row(path, n=64) -> dict:
+    """A sun in the middle of the overlap ring: clusters of the lights within 10 degrees of it."""
+    src = _source(path, "dual-fisheye", 1920)
+    rgb = src.render(0, np.random.default_rng(5))
+    env = EnvMap(rgb, src.projection)
+    sun = normalize(np.array([1.0, 0.05, 0.02]))
+    sigma = np.radians(1.5)
+    lobe = np.exp((env.directions @ sun - 1.0) / sigma ** 2)
+    peak = 5.0 * env.total_luminance / (2 * np.pi * sigma ** 2)
+    env = env.with_rgb(rgb + (lobe * peak).astype(np.float32)[..., None])
+    lights = generate_lights(env, n)
+    near = np.flatnonzero(lights.directions @ sun >= np.cos(np.radians(10.0)))
+    labels = _clusters(lights.directions[near], 2.5)
+    power = luminance(lights.rgb[near])
+    share = np.bincount(labels, weights=power) / max(power.sum(), 1e-30)
+    count = int(np.count_nonzero(share >= 0.1))
+    return dict(map=Path(path).stem, lights_near=len(near), clusters=count, ok=count == 1)
+
+
+def speed_row(path, frames=20) -> dict:
+    """Frames a second on one core: lens matching, map, default stream (72), 5000 progressive weak lights."""
+    from threadpoolctl import threadpool_limits
+
+    from ..sampling import Sampler
+    from ..temporal import LightStream
+    from ..video import Frame, FrameMaker
+
+    src = _source(path, "dual-fisheye", 1920)
+    rng = np.random.default_rng(6)
+    pictures = [src.render(0, rng) for _ in range(frames + 1)]
+    maker = FrameMaker("bench", projection="dual-fisheye")
+    stream = LightStream(72)
+    with threadpool_limits(limits=1):
+        first = maker.make(pictures[0], "bench#0")
+        sampler = Sampler(first)
+        stream.push(Frame(0, 0.0, first, "bench#0"))
+        generate_lights(first, 5000, method="progressive", sampler=sampler)
+        t, c = time.perf_counter(), time.process_time()
+        for i, rgb in enumerate(pictures[1:], start=1):
+            env = maker.make(rgb, f"bench#{i}")
+            stream.push(Frame(i, i / 22.0, env, f"bench#{i}"))
+            sampler.update(env)
+            generate_lights(env, 5000, method="progressive", sampler=sampler)
+        wall, cpu = time.perf_counter() - t, time.process_time() - c
+    return dict(frames=frames, fps=frames / wall, fps_cpu=frames / cpu, ok=frames / wall >= FPS_FLOOR)
+
+
+def cameras_bench(folder=None, quick: bool = False, progress=print) -> dict:
+    """Everything ``envlights bench cameras`` prints, as a dict."""
+    import os
+
+    paths = bench_maps(folder)
+    if quick:
+        paths = paths[:1]
+    res = {"machine": machine(), "load": os.getloadavg(), "maps": [p.name for p in paths]}
+    progress("irradiance ...")
+    res["irradiance"] = irradiance_rows(paths, progress=progress)
+    progress("seam ...")
+    res["seam"] = seam_row()
+    progress("rotation ...")
+    res["rotation"] = rotation_rows(paths[:2])
+    progress("sun behind the seam ...")
+    res["sun"] = [seam_sun_row(p) for p in paths[:2]]
+    progress("speed ...")
+    res["speed"] = speed_row(paths[0])
+    res["load_after"] = os.getloadavg()
+    return res
+
+
+def format_cameras(res) -> str:
+    ok = lambda v: "PASS" if v else "FAIL"  # noqa: E731
+    lines = ["| map | tuned on | comparison | n | camera E | lat-long E | ratio (<= 1.1) | |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in res["irradiance"]:
+        lines.append(f"| {r['map']} | {'yes' if r['tuned'] else 'no'} | {r['what']} | {r['n']} | {r['camera']:.5f} | "
+                     f"{r['latlong']:.5f} | {r['ratio']:.3f} | {ok(r['ok'])} |")
+    s = res["seam"]
+    lines += ["", "| floor | measured | |", "|---|---|---|",
+              f"| seam: uniform sky, back lens +0.5 EV: merged within 1 % of uniform | largest deviation "
+              f"{s['deviation']:.2e} | {ok(s['deviation'] <= SEAM_FLOOR)} |",
+              f"| seam: gain within 0.02 EV (1 % noise) | {s['gain_ev']:+.4f} EV (error {s['gain_error']:.4f}) | "
+              f"{ok(s['gain_error'] <= GAIN_FLOOR)} |"]
+    for r in res["rotation"]:
+        lines.append(f"| rotation: back lens turned {r['turn']:.2f} deg ({r['map']}) found within 0.1 deg | "
+                     f"error {r['error']:.3f} deg | {ok(r['ok'])} |")
+    for r in res["sun"]:
+        lines.append(f"| sun behind the seam ({r['map']}): one cluster | {r['clusters']} cluster(s) of the "
+                     f"{r['lights_near']} lights within 10 deg | {ok(r['ok'])} |")
+    sp = res["speed"]
+    lines.append(f"| speed: 1920x960 dual fish-eye -> 72 (default stream) + 5000 lights, one core, >= 20 frames/s | "
+                 f"{sp['fps']:.1f} frames/s wall ({sp['fps_cpu']:.1f} CPU) | {ok(sp['ok'])} |")
+    lines.append("| two-camera rig, 7-frame offset | not measured: rigs are not implemented yet | FAIL |")
+    return "\n".join(lines)
