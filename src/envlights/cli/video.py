@@ -30,8 +30,9 @@ def add_parser(sub) -> None:
                     "frame (by default the first frame's lights, their directions fixed and their powers from "
                     "every frame; other methods filtered over time) -- and write one light-set JSON object a line "
                     "(CONVENTIONS.md) as the frames arrive.", epilog=EPILOG)
-    s.add_argument("source", help="a folder of HDR frames (.exr, .hdr, .pfm), a glob, a video file, camera:N "
-                                  "or synthetic:NAME[?key=value&...] (static, turn, moving-light, lamp, crossfade)")
+    s.add_argument("source", nargs="?", help="a folder of HDR frames (.exr, .hdr, .pfm), a glob, a video file, "
+                   "camera:N or synthetic:NAME[?key=value&...] (static, turn, moving-light, lamp, crossfade); "
+                   "or --rig")
     s.add_argument("-n", type=_positive_int, default=72, help="number of lights a frame (default 72)")
     s.add_argument("--method", choices=list(STREAM_METHODS),
                    help=f"light method (default {DEFAULT_METHOD}: the first frame's accurate lights, their directions "
@@ -59,6 +60,10 @@ def add_parser(sub) -> None:
     g.add_argument("--on-error", choices=ON_ERROR, default="skip",
                    help="a frame that cannot be read: skip it with a warning (default) or stop")
     g.add_argument("--frames", type=_positive_int, metavar="N", help="stop after N frames of the source")
+    g.add_argument("--rig", metavar="RIG.json", help="several cameras merged into one sphere a frame (each camera's "
+                   "source, calibration, rotation; synced by their start times, else by brightness changes)")
+    g.add_argument("--fill", choices=("black", "mirror-ground", "constant"),
+                   help="--rig: what the sphere no camera sees gets (default: the rig file's, else black)")
     s.add_argument("-o", "--output", required=True, help="JSON Lines file to write (one light set a line)")
     s.add_argument("--preview", metavar="VIDEO", help="also write a video of the frames with their lights drawn")
     add_export_argument(s)
@@ -81,6 +86,10 @@ def _method_options(args) -> dict:
 
 
 def _source(args):
+    if args.rig is not None:
+        from ..video import RigSource
+
+        return RigSource(args.rig, fill=args.fill, on_error=args.on_error, fps=args.fps)
     if args.calibration is not None and args.projection == "latlong":
         projection = None                          # the calibration file says (default latlong)
     else:
@@ -120,6 +129,12 @@ class _Lines:
 
 
 def cmd_video(args) -> int:
+    if (args.source is None) == (args.rig is None):
+        raise EnvlightsError("give a SOURCE or --rig RIG.json (one of them)")
+    if args.fill is not None and args.rig is None:
+        raise EnvlightsError("--fill applies to --rig only")
+    if args.rig is not None:
+        args.source = args.rig
     inputs = source_files(args.source) + [getattr(args, "calibration", None)]
     check_writable(args.output, inputs)
     check_writable(args.preview, inputs)
@@ -142,6 +157,7 @@ def cmd_video(args) -> int:
     t0 = time.perf_counter()
     frames_in = 0
     with _source(args) as source:
+        lines.extra.update(getattr(source, "metadata", {}))    # a rig: its cameras, offsets, sync, fill
         if args.preview is not None:
             preview = PreviewWriter(args.preview, fps=source.fps)
         total = source.length if args.frames is None else min(args.frames, source.length or args.frames)
@@ -172,7 +188,8 @@ def cmd_video(args) -> int:
     name = stream.filter.name if hasattr(stream.filter, "name") else args.filter
     print(f"{args.output}: {lines.count} light sets of {lines.n} lights ({stream.method}, filter {name}, delay "
           f"{stream.delay} frames) from {frames_in} frames of {source.name} in {seconds:.2f} s "
-          f"({frames_in / max(seconds, 1e-9):.1f} frames/s)" + (f"; preview {args.preview}" if preview else ""))
+          f"({frames_in / max(seconds, 1e-9):.1f} frames/s)" + (f"; preview {args.preview}" if preview else "")
+          + _rig_line(source))
     for line in run_exports(args, args.output):
         print(line)
     return 0
@@ -194,3 +211,11 @@ def _progress(args, total):
     from tqdm import tqdm
 
     return tqdm(total=total, unit="frame", desc="envlights video", dynamic_ncols=True, leave=True)
+
+
+def _rig_line(source) -> str:
+    rig = getattr(source, "metadata", {}).get("rig")
+    if not rig:
+        return ""
+    return (f"; rig offsets {dict(zip(rig['cameras'], rig['offsets']))} frames (by {rig['sync']}), fill "
+            f"{rig['fill']}, unseen {100 * rig.get('unseen', 0):.2f} %")

@@ -5,7 +5,7 @@
 A map knows every pixel's direction and exact solid angle, so ``total_rgb = integral L dw`` and the ground truth
 of :mod:`envlights.metrics` are sums over pixels whatever the projection.
 """
-from ._balance import LensBalance, balance_for, corrected, fit_vignetting, vignetting_factor
+from ._balance import GainSmoother, LensBalance, balance_for, corrected, fit_vignetting, vignetting_factor
 from ._dual import LENS_NAMES, DualFisheye, LatLongMerge, bilinear, lens_pixel
 from ._envmap import EnvMap
 from ._lenses import LENS_MODELS, Lens, LensFisheye, check_model, rho_of_theta
@@ -15,4 +15,4 @@ from ._shipped import shipped_maps
 
 __all__ = ["EnvMap", "LatLong", "Fisheye", "Angular", "PROJECTIONS", "make_projection", "subsamples",
            "splat_matrix", "latlong_cell", "shipped_maps", "DualFisheye", "LENS_NAMES", "Lens", "LensFisheye",
-           "LENS_MODELS", "check_model", "rho_of_theta", "LensBalance", "fit_vignetting", "balance_for", "corrected", "vignetting_factor", "bilinear", "lens_pixel", "LatLongMerge"]
+           "LENS_MODELS", "check_model", "rho_of_theta", "LensBalance", "GainSmoother", "fit_vignetting", "balance_for", "corrected", "vignetting_factor", "bilinear", "lens_pixel", "LatLongMerge"]

@@ -23,6 +23,27 @@ from ..sphere import fibonacci_sphere
 from ._dual import bilinear, lens_pixel
 
 
+class GainSmoother:
+    """A log gain smoothed over frames: an exponential average (weight ``smoothing`` for the new frame), except a
+    change of more than ``step_ev`` (an exposure step), which is taken at once. ``value`` is None before the first
+    measurement."""
+
+    def __init__(self, smoothing: float = 0.3, step_ev: float = 0.05):
+        if not 0 < smoothing <= 1:
+            raise EnvlightsError(f"gain smoothing must be in (0, 1], got {smoothing}")
+        self.smoothing, self.step_ev, self.value = float(smoothing), float(step_ev), None
+
+    def update(self, measured: float | None) -> float:
+        """The smoothed value after a frame measuring ``measured`` (None: unknown, the last value is kept)."""
+        if measured is None:
+            return self.value or 0.0
+        if self.value is None or abs(measured - self.value) > self.step_ev:
+            self.value = measured
+        else:
+            self.value += self.smoothing * (measured - self.value)
+        return self.value
+
+
 class LensBalance:
     """Per-frame exposure matching (and vignetting correction) of a :class:`~envlights.maps.DualFisheye` frame.
 
@@ -50,11 +71,10 @@ class LensBalance:
 
     def __init__(self, projection, height: int, width: int, smoothing: float = 0.3, step_ev: float = 0.05,
                  match: bool = True, samples: int = 200_000):
-        if not 0 < smoothing <= 1:
-            raise EnvlightsError(f"gain smoothing must be in (0, 1], got {smoothing}")
         self.projection, self.shape = projection, (height, width)
-        self.smoothing, self.step_ev, self.match = float(smoothing), float(step_ev), bool(match)
-        self.gain_ev = self.measured_ev = None
+        self.match = bool(match)
+        self.measured_ev = None
+        self._smoother = GainSmoother(smoothing, step_ev)
         self._vignetting = vignetting_factor(projection, height, width)
         if projection.kind != "dual-fisheye":
             self.match, self._pairs = False, None
@@ -103,13 +123,11 @@ class LensBalance:
     def update(self, measured: float | None) -> float:
         """The smoothed gain (EV) after a frame whose own measurement is ``measured`` (None: keep the last)."""
         self.measured_ev = measured
-        if measured is None:
-            return self.gain_ev or 0.0
-        if self.gain_ev is None or abs(measured - self.gain_ev) > self.step_ev:
-            self.gain_ev = measured
-        else:
-            self.gain_ev += self.smoothing * (measured - self.gain_ev)
-        return self.gain_ev
+        return self._smoother.update(measured)
+
+    @property
+    def gain_ev(self):
+        return self._smoother.value
 
     def __call__(self, rgb: np.ndarray) -> np.ndarray:
         """The frame ``rgb`` ``(H, W, 3)`` with vignetting divided out and the back lens scaled (a new array)."""

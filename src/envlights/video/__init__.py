@@ -21,8 +21,10 @@ from ._file import VideoSource
 from ._folder import FolderSource
 from ._open import open_source
 from ._preview import PreviewWriter
+from ._rig import FILLS, RigSource, brightness_offset, load_rig
 from ._source import Frame, FrameSource
-from ._synthetic import SCENES, SyntheticSource, parse_synthetic
+from ._synthetic import SCENES, SyntheticSource
+from ._synthetic_spec import parse_synthetic
 from ._transfer import PRIMARIES, TRANSFERS, to_linear, ycbcr_to_rgb
 
 
@@ -30,4 +32,5 @@ __all__ = ["Frame", "FrameSource", "open_source", "FolderSource", "VideoSource",
            "SCENES", "parse_synthetic", "PreviewWriter", "FrameMaker", "ON_ERROR", "natural_key", "Calibration",
            "FIELDS", "load_calibration", "save_calibration", "parse_calibration", "check_response",
            "find_image_circle", "calibrate_response", "merge_exposures", "scale_from_luminance", "TRANSFERS",
-           "PRIMARIES", "to_linear", "ycbcr_to_rgb", "calibrate_dual", "find_circles", "DualCalibration"]
+           "PRIMARIES", "to_linear", "ycbcr_to_rgb", "calibrate_dual", "find_circles", "DualCalibration",
+           "RigSource", "load_rig", "brightness_offset", "FILLS"]

@@ -12,7 +12,7 @@ from ._common import check_on_error
 from ._file import VideoSource
 from ._folder import GLOB_CHARS, FolderSource
 from ._source import FrameSource
-from ._synthetic import parse_synthetic
+from ._synthetic_spec import parse_synthetic
 
 SPECS = "a folder of HDR frames, a glob, an HDR image, a video file, camera:N or synthetic:NAME"
 

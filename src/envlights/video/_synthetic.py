@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
-from urllib.parse import parse_qsl
 
 import numpy as np
 
@@ -37,7 +36,7 @@ from ..io import read_hdr
 from ..maps import EnvMap, make_projection, shipped_maps
 from ..sphere import direction_to_latlong, normalize, rotation_matrix
 from ._source import Frame, FrameSource
-from ._synthetic_lens import LensResponse, dual_lenses, take_lens_options
+from ._synthetic_lens import LensResponse, camera_pose, dual_lenses, take_lens_options
 
 #: The scenes of :class:`SyntheticSource`.
 SCENES = ("static", "turn", "moving-light", "lamp", "crossfade")
@@ -225,6 +224,8 @@ class SyntheticSource(FrameSource):
 
         y, x = np.meshgrid((np.arange(h * k) + 0.5) / k, (np.arange(w * k) + 0.5) / k, indexing="ij")
         d, inside = self.projection.to_direction(x, y, h, w)
+        self.camera_rotation, self.start = camera_pose(label, lens_taken)     # a rig's camera: turned, late
+        d = d @ self.camera_rotation.T
         self._dirs = d.reshape(-1, 3).astype(np.float32)
         self._cols = [np.ascontiguousarray(self._dirs[:, i]) for i in range(3)]
         self._inside = inside.astype(np.float32)[..., None]
@@ -324,6 +325,7 @@ class SyntheticSource(FrameSource):
 
     def render(self, t: int, rng=None) -> np.ndarray:
         """Linear radiance of frame ``t``, ``(H, W, 3)`` float32 (noise drawn from ``rng`` where given)."""
+        t = t + self.start
         rgb = self._background(t)
         d = self.light_direction(t)
         if d is not None and self.light_on(t):
@@ -358,40 +360,8 @@ class SyntheticSource(FrameSource):
         for t in range(self.length):
             rgb = self.render(t, rng)
             if first is None:
-                first = EnvMap(rgb, self.projection, name=self.name)
+                first = EnvMap(rgb, self.projection, self.camera_rotation, name=self.name)
                 envmap = first
             else:
                 envmap = first.with_rgb(rgb)
             yield Frame(t, t / self.fps, envmap, f"{self.name}#{t}")
-
-
-def parse_synthetic(spec: str, **defaults) -> SyntheticSource:
-    """``synthetic:NAME[?key=value&...]`` to a :class:`SyntheticSource` (query values as numbers where they parse).
-
-    ``defaults`` (from the command line: ``projection``, ``fps``, fish-eye options) apply where the query does not
-    set the same key.
-    """
-    body = spec.split(":", 1)[1] if spec.startswith("synthetic:") else spec
-    scene, _, query = body.partition("?")
-    options = dict(defaults)
-    for key, value in parse_qsl(query, keep_blank_values=True, strict_parsing=False):
-        key = key.replace("-", "_")
-        if key == "lens":
-            key = "model"
-        options[key] = _number(value)
-    if "size" in options and isinstance(options["size"], str) and "x" in options["size"]:
-        w, _, h = options.pop("size").partition("x")
-        options["width"], options["height"] = _number(w), _number(h)
-    try:
-        return SyntheticSource(scene, **options)
-    except TypeError as exc:
-        raise EnvlightsError(f"synthetic:{scene}: {str(exc).split('() ')[-1]}") from None
-
-
-def _number(text: str):
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text

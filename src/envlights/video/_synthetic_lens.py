@@ -8,7 +8,9 @@ one (and ``gain_step`` EV more from frame ``step_frame`` on: an auto-exposure st
 
 Spec options (``synthetic:NAME?projection=dual-fisheye&...``): ``k=K1,K2,K3,K4`` (``lens=opencv``), ``xi``,
 ``alpha`` (``lens=double-sphere``), ``front_rotate`` / ``back_rotate = YAW,PITCH,ROLL`` (degrees: each lens's
-rotation in the rig), ``gain``, ``gain_step``, ``step_frame``, ``feather``.
+rotation in the rig), ``gain``, ``gain_step``, ``step_frame``, ``feather``; for any fish-eye ``camera_rotate =
+YAW,PITCH,ROLL`` (the camera turned in the world: its frames carry that rotation) and ``start`` (frame 0 shows
+scene frame ``start``: a rig's camera that started late).
 """
 from __future__ import annotations
 
@@ -19,7 +21,8 @@ from ..maps import Lens, vignetting_factor
 from ..sphere import rotation_matrix
 
 #: Options this module takes out of a synthetic source's options.
-LENS_OPTIONS = ("k", "xi", "alpha", "front_rotate", "back_rotate", "gain", "gain_step", "step_frame")
+LENS_OPTIONS = ("k", "xi", "alpha", "front_rotate", "back_rotate", "gain", "gain_step", "step_frame",
+                "camera_rotate", "start")
 
 
 def _floats(label, key, value, n=None) -> tuple:
@@ -46,9 +49,23 @@ def take_lens_options(label: str, projection: str, options: dict) -> dict:
         if not ("xi" in taken and "alpha" in taken):
             raise EnvlightsError(f"{label}: the double-sphere lens needs both xi and alpha")
         options["coefficients"] = (float(taken.pop("xi")), float(taken.pop("alpha")))
+    if projection == "latlong" and "camera_rotate" in taken:
+        raise EnvlightsError(f"{label}: camera_rotate applies to fish-eye projections (turn a lat-long with turn)")
     if projection != "dual-fisheye" and set(taken) & {"front_rotate", "back_rotate", "gain", "gain_step"}:
         raise EnvlightsError(f"{label}: {', '.join(sorted(taken))} apply to projection=dual-fisheye only")
     return taken
+
+
+def camera_pose(label: str, taken: dict):
+    """The camera's rotation in the world (``camera_rotate = YAW,PITCH,ROLL`` degrees: a rig's camera turned) and
+    the scene frame its frame 0 shows (``start``, an integer >= 0: a camera that started late)."""
+    angles = _floats(label, "camera_rotate", taken.get("camera_rotate", (0.0,)))
+    if not 1 <= len(angles) <= 3:
+        raise EnvlightsError(f"{label}: camera_rotate must be YAW[,PITCH[,ROLL]] in degrees")
+    start = taken.get("start", 0)
+    if int(start) != start or start < 0:
+        raise EnvlightsError(f"{label}: start must be an integer >= 0, got {start}")
+    return rotation_matrix(*(angles + (0.0,) * (3 - len(angles)))), int(start)
 
 
 def dual_lenses(label: str, projection, taken: dict, height: int, width: int):
@@ -98,4 +115,4 @@ class LensResponse:
         return self._cache[ev]
 
 
-__all__ = ["Lens", "LENS_OPTIONS", "take_lens_options", "dual_lenses", "LensResponse"]
+__all__ = ["Lens", "LENS_OPTIONS", "take_lens_options", "dual_lenses", "camera_pose", "LensResponse"]
