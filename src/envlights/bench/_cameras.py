@@ -14,6 +14,8 @@ and maps never tuned on (``courtyard``, ``sunrise``, ...):
   0.1 degrees;
 * **sun behind the seam** -- a small sun (1.5 degrees, 5 x the map's luminance) in the middle of the overlap
   ring: the lights near it form one cluster (2.5-degree single linkage), not one per lens;
+* **rig** -- two back-to-back 185-degree fish-eyes, one started 7 frames late: the offset found from the
+  content, the merged sphere's lights within 1.2 x the error of one camera seeing the whole sphere;
 * **speed** -- a 1920 x 960 dual fish-eye frame to the default stream's 72 lights and 5000 progressive weak lights
   on one core (threadpoolctl), lens matching included: frames/s, floor 20.
 """
@@ -196,6 +198,37 @@ def speed_row(path, frames=20) -> dict:
     return dict(frames=frames, fps=frames / wall, fps_cpu=frames / cpu, ok=frames / wall >= FPS_FLOOR)
 
 
+def rig_row(path, n=64, offset=7, width=480, normals=500) -> dict:
+    """Two back-to-back 185-degree fish-eyes, the second started ``offset`` frames late (a cross-fade to sync on):
+    the offset found from the content, and the lights of the merged sphere against those of one camera seeing the
+    whole sphere (a lat-long of the same scene frame), both against the lat-long's exact irradiance."""
+    import json
+    import tempfile
+    import warnings
+
+    from ..errors import EnvlightsWarning
+    from ..video import RigSource, SyntheticSource
+
+    spec = (f"synthetic:crossfade?hold=10&fade=12&projection=fisheye&fov=185&width={width}&frames=40&noise=0.01"
+            f"&map={path}")
+    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore", EnvlightsWarning)
+        rig = Path(tmp) / "rig.json"
+        rig.write_text(json.dumps({"cameras": [{"name": "up", "source": spec}, {
+            "name": "down", "source": spec + f"&camera_rotate=0,180,0&start={offset}"}]}))
+        src = RigSource(rig, width=1024)
+        merged = next(iter(src)).envmap                          # the rig's frame 0 = scene frame `offset`
+        single = SyntheticSource("crossfade", hold=10, fade=12, map=str(path), width=1024, frames=offset + 1,
+                                 noise=0.01)
+        full = list(single)[offset].envmap
+    nrm = fibonacci_sphere(normals)
+    truth = exact_irradiance(single.source_map(), nrm)
+    e_rig = _error(generate_lights(merged, n), nrm, truth)
+    e_one = _error(generate_lights(full, n), nrm, truth)
+    return dict(map=Path(path).stem, offset=src.offsets[1], expected=offset, rig=e_rig, single=e_one,
+                ratio=e_rig / e_one, ok=src.offsets[1] == offset and e_rig / e_one <= 1.2)
+
+
 def cameras_bench(folder=None, quick: bool = False, progress=print) -> dict:
     """Everything ``envlights bench cameras`` prints, as a dict."""
     import os
@@ -212,6 +245,8 @@ def cameras_bench(folder=None, quick: bool = False, progress=print) -> dict:
     res["rotation"] = rotation_rows(paths[:2])
     progress("sun behind the seam ...")
     res["sun"] = [seam_sun_row(p) for p in paths[:2]]
+    progress("rig ...")
+    res["rig"] = [rig_row(p) for p in paths[:2]]
     progress("speed ...")
     res["speed"] = speed_row(paths[0])
     res["load_after"] = os.getloadavg()
@@ -240,5 +275,8 @@ def format_cameras(res) -> str:
     sp = res["speed"]
     lines.append(f"| speed: 1920x960 dual fish-eye -> 72 (default stream) + 5000 lights, one core, >= 20 frames/s | "
                  f"{sp['fps']:.1f} frames/s wall ({sp['fps_cpu']:.1f} CPU) | {ok(sp['ok'])} |")
-    lines.append("| two-camera rig, 7-frame offset | not measured: rigs are not implemented yet | FAIL |")
+    for r in res.get("rig", []):
+        lines.append(f"| two-camera rig ({r['map']}), {r['expected']}-frame offset found exactly; lights within 1.2x "
+                     f"a single full-sphere camera's error | offset {r['offset']}; E {r['rig']:.5f} vs "
+                     f"{r['single']:.5f} ({r['ratio']:.2f}x) | {ok(r['ok'])} |")
     return "\n".join(lines)
