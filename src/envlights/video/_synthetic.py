@@ -157,7 +157,8 @@ class SyntheticSource(FrameSource):
         if axis not in ("x", "y", "z"):
             raise EnvlightsError(f"{label}: axis must be x, y or z, got '{axis}'")
         if projection not in ("latlong", "fisheye", "dual-fisheye"):
-            raise EnvlightsError(f"{label}: synthetic frames are latlong, fisheye or dual-fisheye, got '{projection}'")
+            raise EnvlightsError(f"{label}: synthetic frames are latlong or fisheye (one circle or dual-fisheye), "
+                                 f"got '{projection}'")
         for key, value, low in (("frames", frames, 1), ("period", period, 1), ("hold", hold, 0), ("fade", fade, 1)):
             if int(value) != value or value < low:
                 raise EnvlightsError(f"{label}: {key} must be an integer >= {low}, got {value}")
