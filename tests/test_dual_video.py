@@ -65,7 +65,7 @@ def test_single_fisheye_calibration_with_a_lens_model(tmp_path):
 @pytest.mark.parametrize("change, message", [
     ({"lens": "opencv"}, "needs field"),
     ({"k": [1, 2, 3, 4]}, "does not go with lens"),
-    ({"lens": "fancy"}, "field 'lens' must be one of"),
+    ({"lens": "fancy"}, "field 'lens' must be equidistant or equisolid .ideal lenses., opencv or double-sphere"),
     ({"lenses": {"front": {"cx": 1, "cy": 1, "radius": 1}}}, "'front' and 'back'"),
     ({"lenses": {"front": {"cx": 1, "cy": 1}, "back": {"cx": 3, "cy": 1, "radius": 1}}}, "field 'radius' is missing"),
     ({"lenses": {"front": {"cx": 1, "cy": 1, "radius": 1, "rotation": [[1, 0, 0], [0, 1, 0], [0, 0, -1]]},
@@ -224,3 +224,39 @@ def test_calibrate_dual_recovers_the_gain_and_refuses_a_frame_without_two_circle
     half[:, 960:] = 0
     with pytest.raises(EnvlightsError, match="back"):
         calibrate_dual(half)
+
+
+def test_an_exposure_step_in_one_lens_does_not_move_a_light():
+    """Frames of a camera whose back lens is 0.5 EV brighter and steps by 0.3 EV at frame 2, through the frame
+    maker (exposure matching) to progressive lights: every light is where the lights of the matched camera's
+    frames are (the residual gain error, ~1e-4 EV, moves the CDF by far less than a degree)."""
+    from envlights.lights import generate_lights
+    from envlights.video import FrameMaker
+
+    stepped = _dual_frames(n=4, gain=0.5, gain_step=0.3, step_frame=2)
+    plain = _dual_frames(n=4)
+    maker = FrameMaker("cam", projection="dual-fisheye")
+    for a, b in zip(stepped, plain):
+        got = generate_lights(maker.make(a.envmap.rgb, "cam"), 32, method="progressive")
+        ref = generate_lights(b.envmap, 32, method="progressive")
+        cos = np.sum(got.directions * ref.directions, axis=1)
+        assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 0.1
+        assert np.allclose(got.rgb.sum(axis=0), ref.rgb.sum(axis=0), rtol=1e-3)
+
+
+def test_sample_reads_a_dual_fisheye_still_with_its_calibration(tmp_path, capsys):
+    """A still of a 360 camera (back lens 0.5 EV brighter) through ``sample --calibration``: the lights sum to the
+    true sphere's total (the lenses matched on reading)."""
+    from envlights.io import write_exr
+
+    frame = _dual_frames(gain=0.5)[0].envmap
+    ref = _dual_frames()[0].envmap
+    still = tmp_path / "still.exr"
+    write_exr(still, frame.rgb)
+    cal = tmp_path / "cal.json"
+    cal.write_text(json.dumps({"projection": "dual-fisheye", "fov": 190}))
+    out = tmp_path / "lights.json"
+    code, text, err = _run(["sample", still, "-n", 16, "--calibration", cal, "-o", out], capsys)
+    assert code == 0, err
+    total = np.array(json.loads(out.read_text())["total_rgb"])
+    assert np.allclose(total / ref.total_rgb, 1.0, atol=0.005)

@@ -232,26 +232,28 @@ def rig_row(path, n=64, offset=7, width=480, normals=500) -> dict:
                 ratio=e_rig / e_one, ok=src.offsets[1] == offset and e_rig / e_one <= 1.2)
 
 
-def cameras_bench(folder=None, quick: bool = False, progress=print) -> dict:
-    """Everything ``envlights bench cameras`` prints, as a dict."""
+#: The parts of the bench, in order.
+PARTS = ("irradiance", "seam", "rotation", "sun", "rig", "speed")
+
+
+def cameras_bench(folder=None, quick: bool = False, progress=print, parts=PARTS, maps: int | None = None) -> dict:
+    """Everything ``envlights bench cameras`` prints, as a dict (``parts``: a subset of :data:`PARTS`; ``maps``:
+    the first that many of :func:`bench_maps`)."""
     import os
 
     paths = bench_maps(folder)
     if quick:
         paths = paths[:1]
+    if maps is not None:
+        paths = paths[:maps]
     res = {"machine": machine(), "load": os.getloadavg(), "maps": [p.name for p in paths]}
-    progress("irradiance ...")
-    res["irradiance"] = irradiance_rows(paths, progress=progress)
-    progress("seam ...")
-    res["seam"] = seam_row()
-    progress("rotation ...")
-    res["rotation"] = rotation_rows(paths[:2])
-    progress("sun behind the seam ...")
-    res["sun"] = [seam_sun_row(p) for p in paths[:2]]
-    progress("rig ...")
-    res["rig"] = [rig_row(p) for p in paths[:2]]
-    progress("speed ...")
-    res["speed"] = speed_row(paths[0])
+    runs = {"irradiance": lambda: irradiance_rows(paths, progress=progress), "seam": seam_row,
+            "rotation": lambda: rotation_rows(paths[:2]), "sun": lambda: [seam_sun_row(p) for p in paths[:2]],
+            "rig": lambda: [rig_row(p) for p in paths[:2]], "speed": lambda: speed_row(paths[0])}
+    for part in PARTS:
+        if part in parts:
+            progress(f"{part} ...")
+            res[part] = runs[part]()
     res["load_after"] = os.getloadavg()
     return res
 
@@ -260,26 +262,28 @@ def format_cameras(res) -> str:
     ok = lambda v: "PASS" if v else "FAIL"  # noqa: E731
     lines = ["| map | tuned on | comparison | n | camera E | lat-long E | ratio (<= 1.1) | |",
              "|---|---|---|---|---|---|---|---|"]
-    for r in res["irradiance"]:
+    for r in res.get("irradiance", []):
         lines.append(f"| {r['map']} | {'yes' if r['tuned'] else 'no'} | {r['what']} | {r['n']} | {r['camera']:.5f} | "
                      f"{r['latlong']:.5f} | {r['ratio']:.3f} | {ok(r['ok'])} |")
-    s = res["seam"]
-    lines += ["", "| floor | measured | |", "|---|---|---|",
-              f"| seam: uniform sky, back lens +0.5 EV: merged within 1 % of uniform | largest deviation "
-              f"{s['deviation']:.2e} | {ok(s['deviation'] <= SEAM_FLOOR)} |",
-              f"| seam: gain within 0.02 EV (1 % noise) | {s['gain_ev']:+.4f} EV (error {s['gain_error']:.4f}) | "
-              f"{ok(s['gain_error'] <= GAIN_FLOOR)} |"]
-    for r in res["rotation"]:
+    lines += ["", "| floor | measured | |", "|---|---|---|"]
+    s = res.get("seam")
+    if s:
+        lines += [f"| seam: uniform sky, back lens +0.5 EV: merged within 1 % of uniform | largest deviation "
+                  f"{s['deviation']:.2e} | {ok(s['deviation'] <= SEAM_FLOOR)} |",
+                  f"| seam: gain within 0.02 EV (1 % noise) | {s['gain_ev']:+.4f} EV (error {s['gain_error']:.4f}) | "
+                  f"{ok(s['gain_error'] <= GAIN_FLOOR)} |"]
+    for r in res.get("rotation", []):
         lines.append(f"| rotation: back lens turned {r['turn']:.2f} deg ({r['map']}) found within 0.1 deg | "
                      f"error {r['error']:.3f} deg | {ok(r['ok'])} |")
-    for r in res["sun"]:
+    for r in res.get("sun", []):
         lines.append(f"| sun behind the seam ({r['map']}): one cluster | {r['clusters']} cluster(s) of the "
                      f"{r['lights_near']} lights within 10 deg | {ok(r['ok'])} |")
-    sp = res["speed"]
-    lines.append(f"| speed: 1920x960 dual fish-eye -> 72 (default stream) + 5000 lights, one core, >= 20 frames/s | "
-                 f"{sp['fps']:.1f} frames/s wall ({sp['fps_cpu']:.1f} CPU) | {ok(sp['ok'])} |")
     for r in res.get("rig", []):
         lines.append(f"| two-camera rig ({r['map']}), {r['expected']}-frame offset found exactly; lights within 1.2x "
                      f"a single full-sphere camera's error | offset {r['offset']}; E {r['rig']:.5f} vs "
                      f"{r['single']:.5f} ({r['ratio']:.2f}x) | {ok(r['ok'])} |")
+    sp = res.get("speed")
+    if sp:
+        lines.append(f"| speed: 1920x960 dual fish-eye -> 72 (default stream) + 5000 lights, one core, >= 20 "
+                     f"frames/s | {sp['fps']:.1f} frames/s wall ({sp['fps_cpu']:.1f} CPU) | {ok(sp['ok'])} |")
     return "\n".join(lines)

@@ -128,6 +128,9 @@ def add_parser(sub) -> None:
     cam.add_argument("--hdri", metavar="DIR", help="folder of the lat-long maps (default ../shared/data/hdri; "
                      "the shipped city.exr where it is missing)")
     cam.add_argument("--quick", action="store_true", help="one map only")
+    cam.add_argument("--maps", type=_positive_int, help="the first N maps only (city, courtyard, sunrise)")
+    cam.add_argument("--parts", default="irradiance,seam,rotation,sun,rig,speed",
+                     help="comma-separated parts (default all: irradiance,seam,rotation,sun,rig,speed)")
     cam.add_argument("--json", help="also write the results as JSON")
     cam.set_defaults(func=cmd_bench_cameras)
 
@@ -385,8 +388,13 @@ def cmd_bench_video(args) -> int:
 def cmd_bench_cameras(args) -> int:
     from ..bench import cameras_bench, format_cameras
 
+    parts = [p.strip() for p in args.parts.split(",") if p.strip()]
+    known = ("irradiance", "seam", "rotation", "sun", "rig", "speed")
+    if not parts or any(p not in known for p in parts):
+        raise EnvlightsError(f"--parts {args.parts}: expected some of {', '.join(known)}")
     with OutputPlan({"--json": args.json}):
-        res = cameras_bench(args.hdri, quick=args.quick, progress=lambda s: print(s, file=sys.stderr))
+        res = cameras_bench(args.hdri, quick=args.quick, progress=lambda s: print(s, file=sys.stderr),
+                            parts=parts, maps=args.maps)
         print(f"envlights bench cameras -- maps {', '.join(res['maps'])} -- {res['machine']}; load average "
               f"{res['load'][0]:.2f} before, {res['load_after'][0]:.2f} after")
         print(format_cameras(res))

@@ -51,7 +51,8 @@ def parse_model(obj: dict, path: str) -> dict:
     out = {}
     model = obj.get("lens")
     if model is not None and model not in LENS_MODELS:
-        raise EnvlightsError(f"{path}: field 'lens' must be one of {', '.join(LENS_MODELS)}, got {model!r}")
+        raise EnvlightsError(f"{path}: field 'lens' must be equidistant or equisolid (ideal lenses), opencv or "
+                             f"double-sphere (calibrated), got {model!r}")
     if model is not None:
         out["model"] = model
     given = [k for k in ("k", "xi", "alpha") if k in obj]
