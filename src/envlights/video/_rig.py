@@ -112,17 +112,21 @@ def brightness_offset(signals, max_lag: int) -> tuple[list[int], list[float]]:
 
     ``signals[c][k]`` is camera c's total luminance at its frame k. Frame k of camera c shows the scene of the
     first camera's frame ``k + lag_c``. The frame-to-frame changes of ``log`` luminance are correlated (normalised,
-    over the frames both have) at every lag within ``+-max_lag``. Returns the lags and each one's correlation."""
+    over the frames both have) at every lag within ``+-max_lag`` and a third of the frames (so that every lag is
+    judged on at least two thirds of them: a lag near the end of short signals, compared on a few frames, correlates
+    by chance). Returns the lags and each one's correlation."""
     ref = np.diff(np.log(np.maximum(np.asarray(signals[0], float), 1e-30)))
     lags, scores = [0], [1.0]
     for s in signals[1:]:
         x = np.diff(np.log(np.maximum(np.asarray(s, float), 1e-30)))
+        length = min(len(ref), len(x))
+        reach = min(int(max_lag), max(0, length // 3))        # every lag compared over >= 2/3 of the frames
         best, best_c = 0, -np.inf
-        for lag in range(-max_lag, max_lag + 1):
+        for lag in range(-reach, reach + 1):
             a = ref[max(lag, 0):]
             b = x[max(-lag, 0):]
             m = min(len(a), len(b))
-            if m < 3:
+            if m < max(3, length - reach):
                 continue
             a, b = a[:m] - a[:m].mean(), b[:m] - b[:m].mean()
             den = float(np.sqrt((a * a).sum() * (b * b).sum()))
