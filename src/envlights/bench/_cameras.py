@@ -4,10 +4,7 @@ Every figure of issue 19's "Measure it", on synthetic frames (:class:`envlights.
 maps of ``../shared/data/hdri`` -- the shipped ``city`` (the project's defaults were chosen on the shipped maps)
 and maps never tuned on (``courtyard``, ``sunrise``, ...):
 
-* **irradiance** -- lights from a 1920 x 960 dual fish-eye frame (two 190-degree equidistant circles, 1 % noise;
-  each pixel the mean of 2 x 2 sub-pixels, as a sensor pixel integrates over its area: with one sample a pixel, the
-  frame itself differs from the map by 0.09 % of its irradiance at 960 x 480 on city's sun, more than the 256
-  lights' error)
+* **irradiance** -- lights from a 1920 x 960 dual fish-eye frame (two 190-degree equidistant circles, 1 % noise)
   and from the lat-long it was made from, each against the lat-long's exact irradiance on 500 normals (relative
   RMS of the luminance): the ratio, floor 1.1, for 64 and 256 lights (``accurate``); the same for a 960 x 960
   180-degree fish-eye against the upper half of the lat-long;
@@ -54,7 +51,7 @@ def bench_maps(folder=None) -> list[Path]:
     return found or [p for p in shipped_maps() if p.name == "city.exr"]
 
 
-def _source(path, projection, width, height=None, noise=0.01, supersample=2, **options):
+def _source(path, projection, width, height=None, noise=0.01, supersample=1, **options):
     import warnings
 
     from ..errors import EnvlightsWarning
