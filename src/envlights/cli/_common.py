@@ -120,7 +120,7 @@ def load_map(args, path):
             params.update({k: v for k, v in calibration.projection_options().items()
                            if k in ("coefficients", "focal", "vignetting", "front", "back", "feather")})
     elif args.fov is not None or args.lens is not None:
-        raise EnvlightsError("--fov and --lens apply to --projection fisheye or dual-fisheye only")
+        raise EnvlightsError("--fov and --lens apply to --projection fisheye only (and dual-fisheye)")
     if args.projection in ("latlong", "dual-fisheye") and any(v is not None for v in (args.cx, args.cy, args.radius)):
         raise EnvlightsError("--cx, --cy and --radius apply to --projection fisheye or angular only")
     envmap = corrected(EnvMap.from_file(path, projection=args.projection, rotate=args.rotate,

@@ -91,7 +91,7 @@ class _Ring:
 
 
 def calibrate_dual(rgb, fov: float = 190.0, model: str = "equidistant", threshold=None, refine: bool = True,
-                   samples: int = 400_000, iterations: int = 8) -> DualCalibration:
+                   samples: int = 400_000, iterations: int = 12) -> DualCalibration:
     """A dual fish-eye camera's calibration from one frame (module doc): circles, then the relative rotation.
 
     Parameters
@@ -166,6 +166,16 @@ def _refine(img, proj, samples, iterations):
                 rm, _ = residuals(theta - e)
                 jac[:, j] = (rp[keep] - rm[keep]) / (2 * step[j])
             delta, *_ = np.linalg.lstsq(jac, -r[keep], rcond=None)
+            turn = np.linalg.norm(delta[:3])
+            if turn > np.radians(0.5):                    # a trust region: at most half a degree a step
+                delta = delta * (np.radians(0.5) / turn)
+            cost = float(np.mean(r[keep] ** 2))
+            for _ in range(5):                           # and only a step that lowers the cost (halved if not)
+                r_new, ok_new = residuals(theta + delta)
+                kept = keep & ok_new
+                if np.any(kept) and float(np.mean(r_new[kept] ** 2)) <= cost:
+                    break
+                delta = delta / 2
             theta = theta + delta
             if np.linalg.norm(delta[:3]) < np.radians(0.002):
                 break
