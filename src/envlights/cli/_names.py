@@ -15,12 +15,14 @@ COLOURS = ("simple", "integration")
 DOMAINS = ("auto", "sphere", "hemisphere")
 SEQUENCES = ("halton", "sobol", "bluenoise")
 #: envlights.maps.PROJECTIONS
-PROJECTIONS = ("latlong", "fisheye", "angular")
+PROJECTIONS = ("latlong", "fisheye", "angular", "dual-fisheye")
+#: envlights.maps.LENS_MODELS (its keys, in order)
+LENS_MODELS = ("equidistant", "equisolid", "opencv", "double-sphere")
 #: defaults of envlights.lights.angular_cuts (envlights.lights._cuts)
 CUTS, LUT_SIZE, MARGIN_DEG, PER_CUT, POOL, RINGS = 128, 64, 1.0, 64, 5000, 8
 #: envlights.temporal: the stream's methods, default method, filters, stable key lights
-STREAM_METHODS = METHODS + ("stable",)
-DEFAULT_METHOD = "stable"
+STREAM_METHODS = METHODS + ("stable", "steady")
+DEFAULT_METHOD = "steady"
 FILTERS = ("none", "fir", "iir", "one-euro", "kalman")
 STABLE_KEYS = 0
 #: envlights.video: what a bad frame does, transfer functions, primaries (keys)
@@ -45,6 +47,7 @@ SOURCES = {
     "METHODS": ("envlights.lights", "METHODS"), "COLOURS": ("envlights.lights", "COLOURS"),
     "DOMAINS": ("envlights.sampling", "DOMAINS"), "SEQUENCES": ("envlights.sampling", "SEQUENCES"),
     "PROJECTIONS": ("envlights.maps", "PROJECTIONS"),
+    "LENS_MODELS": ("envlights.maps", "LENS_MODELS"),
     "CUTS": ("envlights.lights._cuts", "CUTS"), "LUT_SIZE": ("envlights.lights._cuts", "LUT_SIZE"),
     "MARGIN_DEG": ("envlights.lights._cuts", "MARGIN_DEG"), "PER_CUT": ("envlights.lights._cuts", "PER_CUT"),
     "POOL": ("envlights.lights._cuts", "POOL"), "RINGS": ("envlights.lights._cuts", "RINGS"),

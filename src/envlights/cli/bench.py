@@ -23,6 +23,8 @@ BENCHES = {
     "render": "reference renders with Mitsuba 3 (needs envlights[reference]); --renderer gl: the real-time renderer",
     "video": "light streams on synthetic video: flicker, error, delay, motion, speed, memory",
     "batch": "batch throughput on 1 and 2 local Dask workers against plain processes (the ceiling), scheduler overhead",
+    "cameras": "360 dual fish-eye and fish-eye frames against their lat-long: irradiance, seam, rotation, sun on the "
+               "seam, rig, speed (issue 19's floors)",
     "serve": "the page of 'envlights serve' in headless Chromium beside the native renderer: fps, latency, 8 pages",
     "start": "start-up time of envlights --help and every CMD --help in a fresh process, wall and CPU (floor 0.3 s)",
 }
@@ -132,6 +134,17 @@ def add_parser(sub) -> None:
     v.add_argument("--json", help="also write the results as JSON")
     v.set_defaults(func=cmd_bench_video)
 
+
+    cam = bsub.add_parser("cameras", help="360 dual fish-eye and fish-eye frames against their lat-long: "
+                          "irradiance, seam, rotation, sun on the seam, speed (issue 19's floors)")
+    cam.add_argument("--hdri", metavar="DIR", help="folder of the lat-long maps (default ../shared/data/hdri; "
+                     "the shipped city.exr where it is missing)")
+    cam.add_argument("--quick", action="store_true", help="one map only")
+    cam.add_argument("--maps", type=_positive_int, help="the first N maps only (city, courtyard, sunrise)")
+    cam.add_argument("--parts", default="irradiance,seam,rotation,sun,rig,speed",
+                     help="comma-separated parts (default all: irradiance,seam,rotation,sun,rig,speed)")
+    cam.add_argument("--json", help="also write the results as JSON")
+    cam.set_defaults(func=cmd_bench_cameras)
 
     bb = bsub.add_parser("batch", help=BENCHES["batch"],
                          description="Time the batch's map task over COUNT maps (made from the shipped maps) in 1, "
@@ -356,6 +369,27 @@ def cmd_bench_serve(args) -> int:
         res = serve_bench(args.source, args.n, args.weak, [tuple(s) for s in args.sizes], args.frames, args.pages,
                           angle=args.angle, log=lambda line: print(line, flush=True))
         print(format_serve(res, load_average()))
+        if args.json:
+            write_json(args.json, res)
+    return 0
+
+
+def cmd_bench_cameras(args) -> int:
+    import sys
+
+    from ..bench import cameras_bench, format_cameras
+    from ..io import OutputPlan, write_json
+
+    parts = [p.strip() for p in args.parts.split(",") if p.strip()]
+    known = ("irradiance", "seam", "rotation", "sun", "rig", "speed")
+    if not parts or any(p not in known for p in parts):
+        raise EnvlightsError(f"--parts {args.parts}: expected some of {', '.join(known)}")
+    with OutputPlan({"--json": args.json}):
+        res = cameras_bench(args.hdri, quick=args.quick, progress=lambda s: print(s, file=sys.stderr),
+                            parts=parts, maps=args.maps)
+        print(f"envlights bench cameras -- maps {', '.join(res['maps'])} -- {res['machine']}; load average "
+              f"{res['load'][0]:.2f} before, {res['load_after'][0]:.2f} after")
+        print(format_cameras(res))
         if args.json:
             write_json(args.json, res)
     return 0
