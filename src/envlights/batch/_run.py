@@ -110,9 +110,9 @@ def _assemble(item, results, outdir: Path, exports, scale) -> list[Path]:
     return files
 
 
-def run_batch(inputs, outdir, n: int, method: str = "accurate", *, options=None, video_method: str = "progressive",
+def run_batch(inputs, outdir, n: int, method: str = "accurate", *, options=None, video_method: str | None = None,
               video_options=None, exports=(), scheduler=None,
-              workers: int | None = None, sequential: bool = False, projection=None, filter="fir",
+              workers: int | None = None, sequential: bool = False, projection=None, filter="default",
               chunk: int = DEFAULT_CHUNK, source_options=None, scale: float | None = None, unit: str | None = None,
               progress: bool = True, on_result=None, timeout: float | None = None) -> Summary:
     """Make ``n`` lights from every input (maps, and videos chunk by chunk) on a Dask cluster.
@@ -127,7 +127,8 @@ def run_batch(inputs, outdir, n: int, method: str = "accurate", *, options=None,
     n, method, options :
         Lights per map or frame; the maps' method and its options.
     video_method, video_options :
-        The videos' method (default ``progressive``, as ``envlights video``) and its options.
+        The videos' method (default :data:`envlights.temporal.DEFAULT_METHOD`, as ``envlights video``) and its
+        options: a video's light sets are those ``envlights video`` writes for the same input and options.
     exports : list of str
         Formats of :data:`envlights.export.FORMATS` written beside each light set.
     scheduler : str, optional
@@ -139,7 +140,8 @@ def run_batch(inputs, outdir, n: int, method: str = "accurate", *, options=None,
     projection : dict, optional
         ``EnvMap.from_file`` keywords for the maps (projection, rotate, ...).
     filter : str
-        The videos' temporal filter (:data:`envlights.temporal.FILTERS`).
+        The videos' temporal filter (:data:`envlights.temporal.FILTERS`; ``'default'``, the default: the method's
+        own, :func:`envlights.temporal.default_filter`, as ``envlights video``).
     chunk : int
         Frames a video task makes (where the method and filter allow chunks, :func:`chunking`).
     source_options : dict, optional
@@ -178,9 +180,11 @@ def run_batch(inputs, outdir, n: int, method: str = "accurate", *, options=None,
     manifest = Manifest(outdir)
     summary = Summary(outdir)
     options, video_options = dict(options or {}), dict(video_options or {})
-    if video_method == "progressive":
-        # the inverse-CDF warp by default: memoryless, so a video's chunks give what one run gives
-        video_options.setdefault("warp", "cdf")
+    from ..temporal import DEFAULT_METHOD, default_filter
+
+    video_method = DEFAULT_METHOD if video_method is None else video_method   # the stream envlights video makes
+    if isinstance(filter, str) and filter == "default":
+        filter = default_filter(video_method)
     can_chunk, pre, post = chunking(n, video_method, filter, **video_options)
     source = {**(source_options or {}), "on_error": "stop"}
     tasks = []                                                    # (item, key options, function, spec)

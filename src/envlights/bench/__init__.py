@@ -29,11 +29,12 @@ from ._lights import (accurate_steps, format_accurate_steps, format_accurate_vs_
 from ._plot import plot_quality
 from ._quality import (BASELINE_OF, IID_SEEDS, QUALITY_METHODS, baseline_ratios, format_quality, format_ratios,
                        format_targets, quality)
+from ._lasting import format_lasting, lasting_bench, lasting_floors, lasting_table
 from ._serve import format_serve, serve_bench
 from ._speed import format_speed, speed
 from ._video import video_bench
 
-__all__ = ["serve_bench", "format_serve", "speed", "format_speed", "quality", "format_quality", "format_targets", "format_ratios", "baseline_ratios",
+__all__ = ["lasting_bench", "lasting_table", "lasting_floors", "format_lasting", "serve_bench", "format_serve", "speed", "format_speed", "quality", "format_quality", "format_targets", "format_ratios", "baseline_ratios",
            "parse_method", "BASELINE_OF", "QUALITY_METHODS", "IID_SEEDS", "plot_quality", "default_maps", "machine",
            "resized", "motion", "format_motion", "changes", "light_moves", "MOTION_METHODS", "CORRESPONDENCE",
            "big_maps", "big_map", "format_big", "BIG_CASES", "video_bench",

@@ -37,12 +37,14 @@ def add_parser(sub) -> None:
     b.add_argument("inputs", nargs="+", help="maps and videos")
     b.add_argument("-n", type=_positive_int, required=True, help="lights per map or frame")
     b.add_argument("--method", choices=list(METHODS),
-                   help="light method (default: accurate for maps, progressive for videos)")
+                   help="light method (default: accurate for maps, the default stream of envlights video for videos)")
     b.add_argument("--export", metavar="FORMAT[,FORMAT]", help="also write each light set as these formats "
                    "(gltf, usd, mitsuba, blender, threejs)")
     b.add_argument("--scale", type=float, help="exports: cd/m2 of one map unit (see envlights export)")
-    b.add_argument("--filter", choices=("default",) + tuple(FILTERS), default="fir",
-                   help="videos: temporal filter (default fir, the seed's: of finite reach, so chunks of a video give what one run gives; others make a video one task)")
+    b.add_argument("--filter", choices=("default",) + tuple(FILTERS), default="default",
+                   help="videos: temporal filter (default: the method's, as envlights video; a video is cut into "
+                        "chunks only where the stream carries nothing beyond the filter's reach: progressive with "
+                        "warp cdf and fir or none)")
     b.add_argument("--chunk", type=_positive_int, default=DEFAULT_CHUNK,
                    help=f"videos: frames a task makes (default {DEFAULT_CHUNK}; plus the filter's reach each side)")
     b.add_argument("--projection", choices=("latlong", "fisheye", "angular"), default="latlong",
@@ -67,7 +69,7 @@ def cmd_batch(args) -> int:
     progress = progress_enabled(args)
     projection = {} if args.projection == "latlong" else {"projection": args.projection}
     summary = run_batch(args.inputs, args.output, args.n, args.method or "accurate",
-                        video_method=args.method or "progressive", exports=exports, scheduler=args.scheduler,
+                        video_method=args.method, exports=exports, scheduler=args.scheduler,
                         workers=args.workers, sequential=args.workers == 0, projection=projection,
                         filter=args.filter, chunk=args.chunk, source_options={"projection": args.projection},
                         scale=args.scale, progress=progress, timeout=args.timeout)

@@ -131,6 +131,13 @@ def add_parser(sub) -> None:
     v.add_argument("--sequences", help=f"comma-separated subset of: {', '.join(VIDEO_SEQUENCES)} (default all)")
     v.add_argument("--memory-frames", type=int, default=10_000,
                    help="frames of the memory test (default 10000; 0 skips it)")
+    v.add_argument("--parts", default="classic,lasting",
+                   help="comma-separated: classic (issue 8's sequences from city.exr), lasting (issue 15's lasting "
+                        "changes: sun-crossing, hand-held, person, lamp-switch, pan; lat-long and fish-eye); "
+                        "default both")
+    v.add_argument("--hdri", metavar="DIR", default=str(Path("..") / "shared" / "data" / "hdri"),
+                   help="lasting: folder of the lat-long maps the sequences are made from (default "
+                        "../shared/data/hdri; the shipped maps where a map is missing)")
     v.add_argument("--json", help="also write the results as JSON")
     v.set_defaults(func=cmd_bench_video)
 
@@ -345,15 +352,26 @@ def cmd_bench_video(args) -> int:
             raise EnvlightsError(f"{', '.join(unknown)}: unknown sequence (expected some of {', '.join(SEQUENCES)})")
     if args.memory_frames < 0:
         raise EnvlightsError(f"--memory-frames {args.memory_frames}: must be >= 0")
+    parts = {p.strip() for p in args.parts.split(",") if p.strip()}
+    if not parts or parts - {"classic", "lasting"}:
+        raise EnvlightsError(f"--parts {args.parts}: expected classic, lasting or both")
     with OutputPlan({"--json": args.json}):
-        res = video_bench(args.n, args.frames, seqs, args.memory_frames, progress=progress_enabled(args))
-        print(f"envlights bench video -- n = {args.n}, {args.frames} frames a sequence (22 fps), default stream "
-              f"'{res['default_method']}' with filter '{res['default_filter']}' -- {res['machine']}")
-        print(format_table(res["table"]))
-        print("\nfloors of issue 8 for the default stream (unfiltered = the core's progressive frame by frame)")
-        print(format_floors(res["floors"]))
-        print("\nspeed (threadpoolctl: one thread) and memory")
-        print(format_speed(res["speed"], res["memory"]))
+        res = {}
+        if "classic" in parts:
+            res = video_bench(args.n, args.frames, seqs, args.memory_frames, progress=progress_enabled(args))
+            print(f"envlights bench video -- n = {args.n}, {args.frames} frames a sequence (22 fps), default stream "
+                  f"'{res['default_method']}' with filter '{res['default_filter']}' -- {res['machine']}")
+            print(format_table(res["table"]))
+            print("\nfloors of issue 8 for the default stream (unfiltered = the core's progressive frame by frame)")
+            print(format_floors(res["floors"]))
+            print("\nspeed (threadpoolctl: one thread) and memory")
+            print(format_speed(res["speed"], res["memory"]))
+        if "lasting" in parts:
+            from ..bench import format_lasting, lasting_bench
+
+            res["lasting"] = lasting_bench(args.n, args.hdri, progress=progress_enabled(args))
+            print(f"\nlasting changes (issue 15), n = {args.n}, 1 % noise -- {res['lasting']['machine']}")
+            print(format_lasting(res["lasting"]["table"], res["lasting"]["floors"], res["lasting"]["speed"]))
         if args.json:
             write_json(args.json, res)
     return 0

@@ -29,21 +29,23 @@ def add_parser(sub) -> None:
                     "every frame; other methods filtered over time) -- and write one light-set JSON object a line "
                     "(docs/formats.md) as the frames arrive.", epilog=EPILOG)
     s.add_argument("source", nargs="?", help="a folder of HDR frames (.exr, .hdr, .pfm), a glob, a video file, "
-                   "camera:N or synthetic:NAME[?key=value&...] (static, turn, moving-light, lamp, crossfade); "
+                   "camera:N or synthetic:NAME[?key=value&...] (static, turn, moving-light, lamp, crossfade, "
+                   "sun-crossing, hand-held, person, lamp-switch, pan); "
                    "or --rig")
     s.add_argument("-n", type=_positive_int, default=72, help="number of lights a frame (default 72)")
     s.add_argument("--method", choices=list(STREAM_METHODS),
-                   help=f"light method (default {DEFAULT_METHOD}: the first frame's accurate lights, their directions "
-                        f"fixed and their powers from every frame; progressive: light k is sequence point k in "
-                        f"every frame)")
+                   help=f"light method (default {DEFAULT_METHOD}: accurate lights that stay still while the light "
+                        f"sources stay and follow, without jumps, once the light has moved; powers from every "
+                        f"frame; stable: the first frame's lights fixed; progressive: light k is sequence point k "
+                        f"in every frame; see docs/guide/temporal.md)")
     s.add_argument("--filter", choices=("default",) + tuple(FILTERS), default="default",
-                   help="temporal filter of each light's direction and power (default: none for stable lights, "
-                        "one-euro for the other methods)")
+                   help="temporal filter of each light's direction and power (default: none for steady and "
+                        "stable lights, one-euro for the other methods)")
     s.add_argument("--warp", choices=("cdf", "flow"), help="progressive: the warp (cdf, or the smooth flow warp)")
     s.add_argument("--sequence", choices=SEQUENCES, help="progressive or accurate: the point sequence")
     s.add_argument("--colour", "--color", choices=COLOURS, help="progressive: colour of a light (simple, integration)")
     s.add_argument("--domain", choices=DOMAINS, help="sampling domain (default auto)")
-    s.add_argument("--iterations", type=_positive_int, help="accurate, stable: Lloyd iterations a frame")
+    s.add_argument("--iterations", type=_positive_int, help="accurate, stable, steady: Lloyd iterations a frame")
     s.add_argument("--keys", type=int, metavar="K", help=f"stable: key lights that follow the concentrated light "
                    f"(default {STABLE_KEYS}; 0 to n-1)")
     add_map_arguments(s)
@@ -74,7 +76,7 @@ def _method_options(args) -> dict:
              "iterations": args.iterations, "warp": args.warp, "keys": args.keys}
     allowed = {"progressive": {"sequence", "colour", "domain", "warp"},
                "accurate": {"sequence", "domain", "iterations"},
-               "stable": {"iterations", "keys"}}.get(method, set())
+               "stable": {"iterations", "keys"}, "steady": {"iterations"}}.get(method, set())
     for key, value in given.items():
         if value is not None and key not in allowed:
             raise EnvlightsError(f"--{key} does not apply to --method {method}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 from urllib.parse import parse_qsl
 
 from ..errors import EnvlightsError
+from ._changes import CHANGE_SCENES
 from ._synthetic import SyntheticSource
 
 
@@ -25,6 +26,10 @@ def parse_synthetic(spec: str, **defaults) -> SyntheticSource:
         w, _, h = options.pop("size").partition("x")
         options["width"], options["height"] = _number(w), _number(h)
     try:
+        if scene in CHANGE_SCENES:                 # the lasting changes (sun-crossing, hand-held, ...)
+            from ._changes import ChangeSource
+
+            return ChangeSource(scene, **options)
         return SyntheticSource(scene, **options)
     except TypeError as exc:
         raise EnvlightsError(f"synthetic:{scene}: {str(exc).split('() ')[-1]}") from None
