@@ -1,7 +1,26 @@
-"""Colour: the one luminance of envlights (Rec. 709) and the one tone mapper for pictures.
+"""Colour: the one luminance of envlights (Rec. 709), the one exposure and the one tone mapper for pictures.
 
 Luminance is ``Y = 0.2126 R + 0.7152 G + 0.0722 B`` (ITU-R BT.709, as ../shared/CONVENTIONS.md says); "equal
-power" means equal Y. Pictures for looking at (PNG) are tone-mapped linear radiance, sRGB-encoded (IEC 61966-2-1).
+power" means equal Y. Pictures for looking at (PNG, MP4) are tone-mapped linear radiance, sRGB-encoded
+(IEC 61966-2-1).
+
+The renders' pictures (``envlights render`` / ``composite``, their MP4s, the browser viewer) all use
+
+1. one **fixed exposure** in stops, ``EV``, applied as the factor ``2 ** EV`` to the linear radiance; by default
+   :func:`default_exposure` of the map, ``EV = log2(0.18 / Y_med)`` with ``Y_med`` the solid-angle-weighted
+   median of the map's Rec. 709 luminance (a mid-grey card lit like the median direction of the map lands on the
+   photographic 18 % grey) -- the same for a plate, a render and a composite, and for every frame of a video;
+2. the **ACES filmic curve** of Narkowicz (2015), :func:`aces_filmic`,
+   ``f(x) = x (2.51 x + 0.03) / (x (2.43 x + 0.59) + 0.14)`` clamped to [0, 1];
+3. the sRGB transfer function (:func:`srgb_encode`).
+
+:func:`tonemap` with ``curve='aces'`` and ``exposure = 2 ** EV`` is that chain; a shader must do exactly the same.
+
+References
+----------
+K. Narkowicz, "ACES Filmic Tone Mapping Curve", 2015,
+https://knarkowicz.wordpress.com/2016/01/06/aces-filmic-tone-mapping-curve/ .
+IEC 61966-2-1:1999, the sRGB colour space.
 
 Examples
 --------
@@ -17,7 +36,10 @@ import numpy as np
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 #: Tone curves of :func:`tonemap`.
-CURVES = ("reinhard", "clip")
+CURVES = ("aces", "reinhard", "clip")
+
+#: The grey a map's median luminance is exposed to (the photographic 18 % card) by :func:`default_exposure`.
+MID_GREY = 0.18
 
 
 def luminance(rgb) -> np.ndarray:
@@ -31,6 +53,82 @@ def srgb_encode(x) -> np.ndarray:
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
 
 
+def aces_filmic(x) -> np.ndarray:
+    """The ACES filmic tone curve of Narkowicz (2015), clamped to [0, 1] (exposed linear values in, display-linear
+    values out; :func:`srgb_encode` follows).
+
+    ``f(x) = x (2.51 x + 0.03) / (x (2.43 x + 0.59) + 0.14)``, applied to each channel; ``f(0) = 0``, it rises
+    monotonically and reaches 1 at ``x ~ 10.5`` (then clamped).
+
+    References
+    ----------
+    K. Narkowicz, "ACES Filmic Tone Mapping Curve", 2015.
+
+    Examples
+    --------
+    >>> aces_filmic([0.0, 0.18, 1.0, 100.0]).round(4)
+    array([0.    , 0.2669, 0.8038, 1.    ])
+    """
+    x = np.maximum(np.asarray(x, dtype=np.float64), 0.0)
+    return np.clip(x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14), 0.0, 1.0)
+
+
+def weighted_median(values, weights) -> float:
+    """The smallest value ``v`` whose weight share ``sum(weights[values <= v]) / sum(weights)`` is at least 1/2
+    (non-finite values and zero weights are ignored; nan when nothing is left)."""
+    v = np.asarray(values, dtype=np.float64).ravel()
+    w = np.broadcast_to(np.asarray(weights, dtype=np.float64), np.shape(values)).ravel()
+    keep = np.isfinite(v) & (w > 0)
+    v, w = v[keep], w[keep]
+    if v.size == 0:
+        return float("nan")
+    order = np.argsort(v, kind="stable")
+    cum = np.cumsum(w[order])
+    return float(v[order][np.searchsorted(cum, 0.5 * cum[-1])])
+
+
+def default_exposure(envmap) -> float:
+    """The default exposure of pictures of a map, in stops: ``EV = log2(0.18 / Y_med)``.
+
+    ``Y_med`` is the solid-angle-weighted median of the map's Rec. 709 luminance (:func:`weighted_median` of the
+    pixels' luminance, each pixel weighted by its solid angle); the picture's linear radiance is multiplied by
+    ``2 ** EV`` before the tone curve. A map whose median is 0 (more than half of the sphere black) takes the
+    median of its lit (Y > 0) pixels instead; an all-black map gets ``EV = 0``.
+
+    Parameters
+    ----------
+    envmap : EnvMap or ndarray
+        An :class:`envlights.EnvMap` (its ``luminance`` and ``solid_angles``), or an ``(H, W, 3)`` lat-long image
+        (CONVENTIONS.md: row i spans polar angles ``[i, i + 1] pi / H``, solid angle proportional to
+        ``cos(theta_i) - cos(theta_{i+1})``).
+
+    Returns
+    -------
+    float
+        EV (stops); ``scale = 2 ** EV``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> default_exposure(np.full((8, 16, 3), 0.72))
+    -2.0
+    """
+    if hasattr(envmap, "luminance") and hasattr(envmap, "solid_angles"):
+        y, sa = np.asarray(envmap.luminance), np.asarray(envmap.solid_angles)
+    else:
+        rgb = np.asarray(envmap, dtype=np.float64)
+        if rgb.ndim != 3 or rgb.shape[2] != 3:
+            raise ValueError(f"expected an EnvMap or an (H, W, 3) lat-long image, got shape {rgb.shape}")
+        h = rgb.shape[0]
+        t = np.linspace(0.0, np.pi, h + 1)
+        y, sa = luminance(rgb), (np.cos(t[:-1]) - np.cos(t[1:]))[:, None]
+    med = weighted_median(y, sa)
+    if not med > 0:
+        lit = np.asarray(y) > 0
+        med = weighted_median(np.asarray(y)[lit], np.broadcast_to(sa, np.shape(y))[lit]) if lit.any() else 0.0
+    return float(np.log2(MID_GREY / med)) if med > 0 else 0.0
+
+
 def tonemap(rgb, exposure: float | None = None, curve: str = "reinhard") -> np.ndarray:
     """Linear radiance ``(..., 3)`` to sRGB-encoded values in [0, 1], for looking at.
 
@@ -41,7 +139,8 @@ def tonemap(rgb, exposure: float | None = None, curve: str = "reinhard") -> np.n
     exposure : float, optional
         Factor applied first. Default: one over the 99th percentile of the positive luminances, so that the
         bright part of a map sits near 1.
-    curve : {'reinhard', 'clip'}
+    curve : {'reinhard', 'aces', 'clip'}
+        ``'aces'``: :func:`aces_filmic` of the exposed value (the renders' pictures, with ``exposure = 2 ** EV``);
         ``'reinhard'``: ``x / (1 + x)`` of four times the exposed value (maps, where the sun must stay visible);
         ``'clip'``: the exposed value clipped to [0, 1] (renders compared side by side at one exposure).
 
@@ -63,6 +162,8 @@ def tonemap(rgb, exposure: float | None = None, curve: str = "reinhard") -> np.n
         p = np.percentile(y[y > 0], 99) if np.any(y > 0) else 1.0
         exposure = 1.0 / max(p, 1e-12)
     x = rgb * exposure
+    if curve == "aces":
+        return srgb_encode(aces_filmic(x))
     if curve == "reinhard":
         x = 4.0 * x
         x = x / (1.0 + x)

@@ -72,7 +72,34 @@ def add_scene_arguments(p: argparse.ArgumentParser, builtin: bool = True) -> Non
     q = p.add_argument_group("quality")
     q.add_argument("--shadow-size", type=_positive_int, default=128, help="texels per shadow map side (128)")
     q.add_argument("--supersample", type=_positive_int, default=1, help="samples per pixel side (1)")
-    q.add_argument("--exposure", type=float, default=None, help="PNG/MP4 exposure (default: automatic)")
+    q.add_argument("--exposure", type=_finite, default=None, metavar="EV",
+                   help="PNG/MP4 exposure in stops: the linear radiance times 2**EV, then the ACES filmic curve "
+                        "(Narkowicz 2015) and the sRGB transfer function. Default: log2(0.18 / Y_med), Y_med the "
+                        "solid-angle-weighted median luminance of --env (envlights.colour.default_exposure), one "
+                        "exposure for plate, render, composite and every frame. EXR output stays linear")
+
+
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not np.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number of stops, got '{text}'")
+    return v
+
+
+def picture_exposure(args, env, lights=None) -> float:
+    """The EV of the command's pictures: ``--exposure``, else :func:`envlights.colour.default_exposure` of the map;
+    without a map, that of a uniform map carrying the first light set's power (``Y = sum Y_i / (4 pi)``)."""
+    from ..colour import MID_GREY, default_exposure
+
+    if getattr(args, "exposure", None) is not None:
+        return float(args.exposure)
+    if env is not None:
+        return default_exposure(env)
+    y = float(lights.luminance.sum()) / (4.0 * np.pi) if lights is not None and len(lights) else 0.0
+    return float(np.log2(MID_GREY / y)) if y > 0 else 0.0
 
 
 def load_env(args):
@@ -232,10 +259,11 @@ def lights_frames(args, env=None) -> list:
     return [(generate_lights(env, args.n, method=args.method or "accurate"), args.strong)]
 
 
-def _png_pixels(rgb, exposure):
+def png_pixels(rgb, ev: float) -> np.ndarray:
+    """8-bit sRGB pixels of linear radiance at exposure ``ev`` (stops): ``2**ev``, ACES filmic, sRGB."""
     from ..colour import to_uint8, tonemap
 
-    return to_uint8(tonemap(rgb, exposure=exposure))
+    return to_uint8(tonemap(rgb, exposure=2.0 ** float(ev), curve="aces"))
 
 
 def write_png_pixels(path: str, pixels) -> None:
@@ -247,25 +275,21 @@ def write_png_pixels(path: str, pixels) -> None:
             raise EnvlightsError(f"{path}: cannot write the PNG")
 
 
-def write_image(path: str, rgb, exposure=None) -> None:
-    """Linear EXR or tone-mapped PNG, through the atomic output path."""
+def write_image(path: str, rgb, ev: float = 0.0) -> None:
+    """Linear EXR, or PNG tone-mapped at exposure ``ev`` (stops, :func:`png_pixels`), through the atomic output
+    path."""
     if Path(path).suffix.lower() == ".exr":
         write_exr(path, rgb)
         return
-    write_png_pixels(path, _png_pixels(rgb, exposure))
+    write_png_pixels(path, png_pixels(rgb, ev))
 
 
-def write_movie(path: str, frames, fps: int, exposure=None) -> None:
-    """An H.264 MP4 of tone-mapped frames (one exposure for all: the first frame's), with PyAV."""
+def write_movie(path: str, frames, fps: int, ev: float = 0.0) -> None:
+    """An H.264 MP4 of frames tone-mapped at one exposure ``ev`` (stops, :func:`png_pixels`), with PyAV."""
     try:
         import av
     except ImportError:
         raise EnvlightsError("writing MP4 needs PyAV: pip install av") from None
-    from ..colour import luminance
-
-    if exposure is None:
-        y = luminance(frames[0])
-        exposure = 1.0 / max(float(np.percentile(y[y > 0], 99)) if np.any(y > 0) else 1.0, 1e-12)
     h, w = frames[0].shape[:2]
     with atomic_path(path) as tmp:
         with av.open(str(tmp), mode="w", format="mp4") as container:
@@ -274,7 +298,7 @@ def write_movie(path: str, frames, fps: int, exposure=None) -> None:
             stream.width, stream.height = w - w % 2, h - h % 2
             stream.pix_fmt = "yuv420p"
             for i, rgb in enumerate(frames):
-                px = np.ascontiguousarray(_png_pixels(rgb, exposure)[:h - h % 2, :w - w % 2])
+                px = np.ascontiguousarray(png_pixels(rgb, ev)[:h - h % 2, :w - w % 2])
                 frame = av.VideoFrame.from_ndarray(px, format="rgb24")
                 frame.pts, frame.time_base = i, Fraction(1, int(fps))          # explicit: no encoder guesses
                 for packet in stream.encode(frame):

@@ -8,8 +8,8 @@ import numpy as np
 from ..errors import EnvlightsError
 from ..io import read_hdr
 from ._common import _positive_int, check_writable
-from ._scene import (add_scene_arguments, scene_inputs, build_renderer, lights_frames, load_env, load_objects, scene_camera,
-                     write_image, write_movie)
+from ._scene import (add_scene_arguments, build_renderer, lights_frames, load_env, load_objects, picture_exposure,
+                     scene_camera, scene_inputs, write_image, write_movie)
 
 
 def add_parser(sub) -> None:
@@ -17,7 +17,8 @@ def add_parser(sub) -> None:
     r = sub.add_parser("render", help="render meshes lit by a light set with shadows (OpenGL, headless)",
                        description="Render meshes (or the built-in spheres) under a map's lights with one shadow "
                                    "map per strong light; the map is the background. Writes linear EXR, "
-                                   "tone-mapped PNG, or with --lights FILE.jsonl an MP4 animation.")
+                                   "PNG (fixed exposure --exposure EV, ACES filmic tone curve, sRGB), or with "
+                                   "--lights FILE.jsonl an MP4 animation (one exposure for every frame).")
     add_scene_arguments(r)
     r.add_argument("-o", "--output", required=True, help="out.exr (linear), out.png (tone-mapped) or out.mp4")
     r.add_argument("--fps", type=_positive_int, default=25, help="frames a second of an MP4 (default 25)")
@@ -27,7 +28,8 @@ def add_parser(sub) -> None:
     c = sub.add_parser("composite", help="put synthetic objects into a photograph (differential rendering)",
                        description="Differential rendering (Debevec 1998): a local floor (y = --floor-height) "
                                    "stands for the real floor; the scene is rendered with and without the "
-                                   "objects and the difference is added to the background plate.")
+                                   "objects and the difference is added to the background plate. PNG output: "
+                                   "the plate's exposure (--exposure EV, default from --env), ACES filmic, sRGB.")
     c.add_argument("--background", required=True, help="the plate: an HDR image seen by the camera (EXR, HDR)")
     add_scene_arguments(c, builtin=False)
     c.add_argument("--floor-albedo", default="0.8", help="albedo of the local floor: V or R,G,B (default 0.8)")
@@ -65,10 +67,11 @@ def cmd_render(args) -> int:
                   f"shading {t.shading:.1f} ms{cuts}, readback {t.readback:.1f} ms")
         if suffix != ".mp4":
             break
+    ev = picture_exposure(args, env, frames[0][0])
     if suffix == ".mp4":
-        write_movie(args.output, images, args.fps, args.exposure)
+        write_movie(args.output, images, args.fps, ev)
     else:
-        write_image(args.output, images[0], args.exposure)
+        write_image(args.output, images[0], ev)
     print(f"{args.output}: {camera.width} x {camera.height}, {len(images)} frame(s), "
           f"{len(frames[0][0])} lights ({len(renderer._strong_dirs)} with shadow maps)"
           + (f" + {renderer.cuts.count} unshadowed cut lights ({len(args._cuts)} cuts)" if renderer.cuts.count else ""))
@@ -113,7 +116,7 @@ def cmd_composite(args) -> int:
         return r
 
     image, _ = composite(factory, objects, plate, floor)
-    write_image(args.output, image, args.exposure)
+    write_image(args.output, image, picture_exposure(args, env, lights))
     print(f"{args.output}: {len(objects)} object(s) composited into {args.background}")
     return 0
 

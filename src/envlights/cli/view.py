@@ -223,7 +223,7 @@ def cmd_view(args) -> int:
             ctx.viewport = (0, 0, *glfw.get_framebuffer_size(window))
             renderer.colour.use(location=0)
             blit["image"].value = 0
-            blit["exposure"].value = (exposure or 1.0) if args.exposure is None else args.exposure
+            blit["exposure"].value = (exposure or 1.0) if args.exposure is None else 2.0 ** args.exposure
             vao.render(vertices=3)
             if show_markers and len(lights):      # the lights as markers, sized by their share of the power
                 y_l = lights.luminance
