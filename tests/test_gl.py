@@ -88,7 +88,11 @@ def test_a_sphere_shadow_falls_where_geometry_says_without_acne_or_peter_panning
     r.release()
 
 
-def test_background_equals_the_map_in_each_pixel_direction(gl):
+def test_background_is_the_maps_bilinear_lookup_in_each_pixel_direction(gl):
+    """The background pixels equal the numpy reference of the lookup (render/gl/_background.py: bilinear, seam
+    wrapped, poles blended), float32 direction rounding aside; at a map texel's centre that is the texel."""
+    from envlights.render.gl._background import lookup_bilinear
+
     rng = np.random.default_rng(3)
     env = EnvMap(rng.uniform(0.1, 5.0, (16, 32, 3)).astype(np.float32), name="noise")
     cam = Camera(origin=(0.0, 2.5, 6.5), target=(0.5, 3.0, 3.0), fov=100.0, width=48, height=36)
@@ -99,14 +103,11 @@ def test_background_equals_the_map_in_each_pixel_direction(gl):
     bg = r.ids == 0
     assert bg.mean() > 0.5
     d = camera_rays(cam)
-    u = (np.arctan2(d[..., 0], -d[..., 2]) / (2 * np.pi)) % 1.0
-    v = np.arccos(np.clip(d[..., 1], -1, 1)) / np.pi
-    fu, fv = u * 32, v * 16
-    # pixels whose direction is not within 1e-3 texel of a texel edge (float32 on the GPU)
-    clear = bg & (np.abs(fu - np.rint(fu)) > 1e-3) & (np.abs(fv - np.rint(fv)) > 1e-3)
-    assert clear.sum() > 0.9 * bg.sum()
-    expected = env.lookup(d[clear])
-    np.testing.assert_array_equal(img[clear], expected.astype(np.float32))
+    expected = lookup_bilinear(env.rgb, d)
+    # a float32 direction is off by ~1e-7 rad, the texel ~0.2 rad: 1e-5 of a texel step of at most 4.9
+    np.testing.assert_allclose(img[bg], expected[bg], rtol=0, atol=1e-4)
+    centres = env.directions[[3, 8, 12], [0, 17, 31]]
+    np.testing.assert_allclose(lookup_bilinear(env.rgb, centres), env.rgb[[3, 8, 12], [0, 17, 31]], atol=1e-6)
     r.release()
 
 

@@ -106,3 +106,87 @@ def test_plate_render_and_composite_share_one_exposure(tmp_path):
                  "-o", str(png)]) == 0
     want = np.round(tonemap(lin, exposure=2.0, curve="aces") * 255).astype(np.uint8)
     np.testing.assert_array_equal(cv2.imread(str(png))[..., ::-1], want)
+
+
+# ------------------------------------------------------------------------------------------------ the background
+def _background(gl, rgb, cam):
+    r = gl.Renderer([], cam)
+    r.set_envmap(EnvMap(np.asarray(rgb, np.float32)))
+    r.set_lights(_no_lights())
+    img = r.render()
+    assert np.all(r.ids == 0)
+    r.release()
+    return img
+
+
+def _no_lights():
+    from envlights import LightSet
+    return LightSet(np.zeros((0, 3)), np.zeros((0, 3)))
+
+
+def _texel_directions(h, w):
+    return EnvMap(np.ones((h, w, 3), np.float32)).directions
+
+
+@pytest.mark.parametrize("view", ["seam", "north", "south", "side"])
+def test_background_of_a_smooth_map_is_within_the_bilinear_bound_at_seam_and_poles(view):
+    """A map g(d) = a + b.d sampled at its texel centres: the background in every pixel direction is within the
+    bilinear interpolation bound ``|b| ((h_theta^2 + h_phi^2) / 8 + (h_theta / 2)^3)`` of g (second derivatives of g
+    in (theta, phi) are at most |b|; the polar half-rows blend to the row mean, off by at most |b| h_theta^2 / 8 and
+    |b| (h_theta / 2)^3), plus 1e-4 of float32 direction rounding. A texel-nearest lookup is off by up to
+    |b| h / 2 ~ 10 x that, a pole clamped to the first row by |b| h_theta / 2."""
+    gl = require_gl()
+    from envlights.render import Camera
+    from gl_helpers import camera_rays
+
+    h, w = 16, 32
+    a, b = 1.0, np.array([0.3, -0.4, 0.3])
+    g = a + _texel_directions(h, w) @ b
+    rgb = np.repeat(g[..., None], 3, axis=-1)
+    targets = {"seam": ((0, 0, -1), (0, 1, 0)), "north": ((0.05, 1, 0.02), (0, 0, -1)),
+               "south": ((0.02, -1, 0.05), (0, 0, -1)), "side": ((1, 0.3, 0.2), (0, 1, 0))}
+    target, up = targets[view]
+    cam = Camera(origin=(0, 0, 0), target=target, up=up, fov=100.0, width=40, height=30)
+    img = _background(gl, rgb, cam)
+    d = camera_rays(cam)
+    exact = a + d @ b
+    ht, hp = np.pi / h, 2 * np.pi / w
+    bound = np.linalg.norm(b) * ((ht ** 2 + hp ** 2) / 8 + (ht / 2) ** 3) + 1e-4
+    err = np.abs(img[..., 1] - exact)
+    assert err.max() <= bound, (err.max(), bound)
+    assert np.ptp(exact) > 20 * bound          # the view spans a real gradient
+    np.testing.assert_allclose(img[..., 0], img[..., 2], atol=1e-6)
+
+
+def test_a_feature_across_the_seam_renders_as_the_same_feature_away_from_it():
+    """A bright blob at -z straddles the lat-long seam (u = 0 = 1). Rolling the map by half its width puts the blob
+    at +z, mid-map; a camera turned by 180 degrees sees the same picture (up to float32 direction rounding)."""
+    gl = require_gl()
+    from envlights.render import Camera
+
+    h, w = 16, 32
+    d = _texel_directions(h, w)
+    blob = 1.0 + 5.0 * np.exp(-np.sum((d - [0, 0.1, -1]) ** 2, axis=-1) / (2 * 0.35 ** 2))
+    rgb = np.stack([blob, 0.5 * blob, np.ones_like(blob)], axis=-1)
+    assert rgb[:, 0, 0].max() > 4 and rgb[:, -1, 0].max() > 4          # the blob is on both sides of the seam
+    cams = [Camera(origin=(0, 0, 0), target=(0, 0.1, -1), fov=80.0, width=40, height=30),
+            Camera(origin=(0, 0, 0), target=(0, 0.1, 1), fov=80.0, width=40, height=30)]
+    across = _background(gl, rgb, cams[0])
+    mid = _background(gl, np.roll(rgb, w // 2, axis=1), cams[1])
+    # slope of the interpolant <= 5 per texel step over 0.2 rad; float32 directions ~1e-6 rad
+    np.testing.assert_allclose(across, mid, rtol=0, atol=1e-3)
+
+
+def test_a_map_finer_than_the_pixels_is_box_filtered_not_aliased():
+    """A texel checkerboard of 0 and 2 (mean 1) seen with pixels of more than two texels: the trilinear lookup
+    reads the 2 x 2 means (all exactly 1), where a level-0 lookup would show 0 .. 2."""
+    gl = require_gl()
+    from envlights.render import Camera
+
+    h, w = 64, 128
+    i, j = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
+    rgb = np.repeat((2.0 * ((i + j) % 2))[..., None], 3, axis=-1)
+    cam = Camera(origin=(0, 0, 0), target=(1, 0.2, -0.5), fov=90.0, width=8, height=6)
+    # pixel angle 2 tan(45 deg) / 8 x cos(ray, axis) >= 0.25 x 0.6 = 0.15 rad > 2 texels (2 x pi / 64 = 0.098)
+    img = _background(gl, rgb, cam)
+    np.testing.assert_allclose(img, 1.0, atol=1e-5)

@@ -5,8 +5,8 @@ One code path for a GPU and for Mesa's llvmpipe (headless EGL, :mod:`._context`)
 1. the **shadow pass** (:class:`._shadows.ShadowAtlas`): one orthographic depth map per strong light, all in one
    instanced draw, redrawn only for the lights that moved or when the geometry moved;
 2. the **weak-light tables** (:class:`._weak.WeakTables`), rebuilt when the weak lights change;
-3. the **shading pass**: the map as background (exact texel lookup in the pixel's ray direction,
-   ../shared/CONVENTIONS.md), then every object, each fragment looping over the strong lights (hardware PCF
+3. the **shading pass**: the map as background (bilinear in the pixel's ray direction, seamless at the lat-long
+   seam and the poles, trilinear where a pixel spans several texels: :mod:`._background`), then every object, each fragment looping over the strong lights (hardware PCF
    lookup of the light's shadow map) and adding the weak lights' table lookups;
 4. with angular cuts set (:meth:`Renderer.set_cuts`), the **cuts pass** (:mod:`._cutpass`): each fragment loops
    over the (unshadowed) lights of its normal's cut.
@@ -34,6 +34,7 @@ import numpy as np
 from ...errors import EnvlightsError
 from .._camera import Camera, _camera
 from ._context import is_software, shared_context
+from ._background import MAX_LEVELS, pole_values, pyramid, stacked
 from ._cutpass import CutLights
 from ._scene import SceneObject, scene_bounds
 from ._shaders import (BASE_FS, CHUNK, GBUFFER_FS, GBUFFER_VS, GPU_CHUNK, LIGHTS_FS, LIGHTS_VS, MAX_STRONG,
@@ -167,6 +168,9 @@ class Renderer:
         self.weak = WeakTables(ctx, weak_res)
         self.cuts = CutLights(ctx)
         self.env_texture = None
+        self._env_levels = 0
+        self._env_size = (1, 1)
+        self._env_poles = (b"", b"")
         self.fbo = self.colour = self.depth = self.gfbo = self.key_depth = None
         self.gtex: list = []
         self.objects: list[SceneObject] = []
@@ -232,20 +236,31 @@ class Renderer:
         self.view_proj = _view_proj(cam, near, far)
 
     def set_envmap(self, envmap) -> None:
-        """The map shown as background (its lat-long form, float32, sampled texel-exact); None: black."""
-        rgb = (np.zeros((1, 1, 3), np.float32) if envmap is None
+        """The map shown as background (its lat-long form, float32; filtered as :mod:`._background` says); None:
+        black."""
+        rgb = (np.zeros((2, 2, 3), np.float32) if envmap is None
                else np.ascontiguousarray(np.asarray(envmap.to_latlong().rgb, dtype=np.float32)))
         h, w = rgb.shape[:2]
         limit = int(self.ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384))
         if max(h, w) > limit:
             raise EnvlightsError(f"the map is {w} x {h}, over this GL's texture limit of {limit}")
-        if self.env_texture is None or self.env_texture.size != (w, h):
+        levels = pyramid(rgb)
+        image = stacked(levels)
+        if max(image.shape[:2]) > limit:
+            levels, image = levels[:1], rgb
+        size = (image.shape[1], image.shape[0])
+        if self.env_texture is None or self.env_texture.size != size:
             if self.env_texture is not None:
                 self.env_texture.release()
-            self.env_texture = self.ctx.texture((w, h), 3, dtype="f4")
             from moderngl import NEAREST
+            self.env_texture = self.ctx.texture(size, 3, dtype="f4")
             self.env_texture.filter = (NEAREST, NEAREST)
-        self.env_texture.write(rgb.tobytes())   # row 0 = the map's top row (texelFetch by row index)
+        self.env_texture.write(image.tobytes())    # row 0 = the map's top row (texelFetch by row index)
+        self._env_levels = len(levels)
+        self._env_size = (w, h)
+        top, bottom = pole_values(levels)
+        self._env_poles = tuple(np.vstack([p, np.zeros((MAX_LEVELS - len(p), 3), np.float32)]).tobytes()
+                                for p in (top, bottom))
 
     def set_lights(self, lightset, strong: int | None = None) -> None:
         """Strong lights get shadow maps (redrawn for those that moved), weak ones go into the tables.
@@ -378,7 +393,9 @@ class Renderer:
             "env": 0, "g_pos": 2, "g_normal": 3, "g_material": 4, "weak_table": 5,
             "cam_right": tuple(right), "cam_up": tuple(up), "cam_forward": tuple(forward), "eye": eye,
             "tan_half": (tan_x, tan_x * cam.height / cam.width), "size": (float(w), float(h)),
-            "weak_layers": self.weak.layers, "weak_res": float(self.weak.res), "exponents": exps.tobytes()})
+            "weak_layers": self.weak.layers, "weak_res": float(self.weak.res), "exponents": exps.tobytes(),
+            "pole_top": self._env_poles[0], "pole_bottom": self._env_poles[1], "env_levels": self._env_levels,
+            "env_size": self._env_size})
         self.base_vao.render(vertices=3)
         glossy = any(o.specular > 0 for o in self.objects)
         if self.cuts.count:         # added, no depth test (so no depth write: the base pass's key stays)

@@ -12,6 +12,7 @@ scalars. Mesa's llvmpipe gathers a uniform-block element per SIMD lane whenever 
 loop cannot skip lights either; with constant indices it loads each value once per 8 pixels. On a GPU the chunked
 passes cost little more than one loop (``ceil(n / CHUNK)`` full-screen passes reading the G-buffer).
 """
+from ._background import BACKGROUND_GLSL
 
 #: Lights per shading pass on a software renderer (unrolled in the shader; a power of two keeps the uniform
 #: ranges aligned).
@@ -164,7 +165,7 @@ void main() {
 }
 """
 
-#: Base pass: the map where the ray hits nothing (exact texel lookup in the pixel's direction, CONVENTIONS.md),
+#: Base pass: the map where the ray hits nothing (:mod:`._background`: bilinear, seamless, trilinear minification),
 #: the weak lights' table lookups elsewhere. Alpha carries the object id (0: background); the depth written is the
 #: light passes' culling key, ``0.25 + 0.25 (n.y + 1)`` (0 for the background), see :func:`chunk_culling`.
 BASE_FS = """
@@ -181,7 +182,7 @@ uniform int weak_layers;         // layers in the weak table texture (0: no weak
 uniform float weak_res;
 uniform float exponents[16];
 out vec4 colour;
-""" + OCTAHEDRAL + """
+""" + OCTAHEDRAL + BACKGROUND_GLSL + """
 vec3 weak_lookup(vec3 d, int layer) {
     vec2 uv = (oct_encode(d) * weak_res + 1.0) / (weak_res + 2.0);     // inside the one-texel border
     return textureLod(weak_table, vec2(uv.x, (uv.y + float(layer)) / float(weak_layers)), 0.0).rgb;
@@ -192,12 +193,7 @@ void main() {
     if (pos.w == 0.0) {
         vec2 ndc = vec2(2.0 * gl_FragCoord.x / size.x - 1.0, 2.0 * gl_FragCoord.y / size.y - 1.0);
         vec3 d = normalize(cam_forward + ndc.x * tan_half.x * cam_right + ndc.y * tan_half.y * cam_up);
-        ivec2 wh = textureSize(env, 0);
-        float u = atan(d.x, -d.z) / (2.0 * 3.14159265358979);
-        u = u - floor(u);
-        float v = acos(clamp(d.y, -1.0, 1.0)) / 3.14159265358979;
-        ivec2 ij = ivec2(min(int(u * float(wh.x)), wh.x - 1), min(int(v * float(wh.y)), wh.y - 1));
-        colour = vec4(texelFetch(env, ij, 0).rgb, 0.0);
+        colour = vec4(background(d, 2.0 * tan_half.x / size.x * dot(d, cam_forward)), 0.0);
         gl_FragDepth = 0.0;
         return;
     }
