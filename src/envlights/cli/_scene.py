@@ -62,8 +62,12 @@ def add_scene_arguments(p: argparse.ArgumentParser, builtin: bool = True) -> Non
                          "its normal's cut. FILE.npz: written by 'envlights cuts' (the cuts are then all the "
                          "lighting, unless --lights adds lights); auto: made from --env (with --strong K: K "
                          "shadowed strong lights for the map's concentrated light and cuts of the rest)")
-    lg.add_argument("--weak-shadows", choices=("nearest", "none"), default="nearest",
-                    help="weak lights share their nearest strong light's shadow (default) or are unshadowed")
+    lg.add_argument("--weak-shadows", choices=("soft", "nearest", "none"), default="nearest",
+                    help="soft (render and composite's default): the weak lights get group shadow maps of their "
+                         "own and soft shadows (PCSS) from their nearest strong light or group; nearest (view's "
+                         "default, faster): each shares its nearest strong light's hard shadow; none: unshadowed")
+    lg.add_argument("--soft-groups", type=_positive_int, default=64,
+                    help="with --weak-shadows soft: shadow maps for groups of weak lights (default 64)")
     c = p.add_argument_group("camera (CONVENTIONS.md: horizontal field of view)")
     c.add_argument("--camera-origin", type=_vec3, help="eye x,y,z (default: framing the scene)")
     c.add_argument("--camera-target", type=_vec3, help="point looked at x,y,z")
@@ -181,7 +185,7 @@ def build_renderer(args, objects, camera, env):
     from ..render.gl import Renderer
 
     r = Renderer(objects, camera, shadow_size=args.shadow_size, supersample=args.supersample,
-                 weak_shadows=args.weak_shadows)
+                 weak_shadows=args.weak_shadows, soft_groups=args.soft_groups)
     r.set_envmap(env)
     r.set_cuts(scene_cuts(args, env))
     return r

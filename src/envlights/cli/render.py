@@ -23,6 +23,7 @@ def add_parser(sub) -> None:
     r.add_argument("-o", "--output", required=True, help="out.exr (linear), out.png (tone-mapped) or out.mp4")
     r.add_argument("--fps", type=_positive_int, default=25, help="frames a second of an MP4 (default 25)")
     r.add_argument("--times", action="store_true", help="print the milliseconds of each pass")
+    r.set_defaults(weak_shadows="soft")
     r.set_defaults(func=cmd_render)
 
     c = sub.add_parser("composite", help="put synthetic objects into a photograph (differential rendering)",
@@ -36,6 +37,7 @@ def add_parser(sub) -> None:
     c.add_argument("--floor-height", type=float, default=None,
                    help="height of the local floor (default: the lowest point of the meshes)")
     c.add_argument("-o", "--output", required=True, help="out.exr (linear) or out.png (tone-mapped)")
+    c.set_defaults(weak_shadows="soft")
     c.set_defaults(func=cmd_composite)
 
 
@@ -73,7 +75,8 @@ def cmd_render(args) -> int:
     else:
         write_image(args.output, images[0], ev)
     print(f"{args.output}: {camera.width} x {camera.height}, {len(images)} frame(s), "
-          f"{len(frames[0][0])} lights ({len(renderer._strong_dirs)} with shadow maps)"
+          f"{len(frames[0][0])} lights ({len(renderer._strong_dirs) - len(renderer.groups)} with shadow maps)"
+          + (f" + {len(renderer.groups)} shadow maps of weak-light groups (soft)" if len(renderer.groups) else "")
           + (f" + {renderer.cuts.count} unshadowed cut lights ({len(args._cuts)} cuts)" if renderer.cuts.count else ""))
     renderer.release()
     return 0

@@ -1,17 +1,20 @@
 """Differential rendering: synthetic objects composited into a photograph (Debevec, SIGGRAPH 1998).
 
 A *local* scene -- a ground plane standing for the real floor, with the floor's albedo -- is rendered twice under
-the same lights: with the synthetic objects (``with``) and without them (``without``). Their difference is what the
-objects change in the local scene (shadows, light they reflect onto the floor); it is added to the background
-plate where the plate shows the floor, and the objects' own pixels are taken from the render:
+the same lights: with the synthetic objects (``with``) and without them (``without``). What the objects change in
+the local scene is their shadow: the floor keeps the fraction ``with / without`` of its light (direct light only;
+the renderer has no interreflections, so the fraction is at most 1). This **shadow catcher ratio**, clamped to
+[0, 1], multiplies the background plate where the plate shows the floor, and the objects' own pixels are taken
+from the render:
 
     out = plate                                   where neither render sees the floor or an object
-    out = plate + (with - without)                where ``with`` sees the floor
+    out = plate * clamp(with / without, 0, 1)     where ``with`` sees the floor (plate where ``without`` is 0)
     out = with                                    where ``with`` sees an object
 
-blended by coverage along silhouettes (supersampling). With no objects both renders are the same frame, so the
-difference is exactly 0 and the plate comes back unchanged (Debevec 1998, section 5: "the difference ... is added
-to the background").
+per sample, then box-filtered (supersampling blends along silhouettes). The ratio, not the difference of Debevec's
+section 5, keeps a shadow right when the plate's floor is darker or brighter than the local scene's (a floor
+albedo or exposure off): a difference could push the plate below 0 or leave a bright plate's shadow too light. With
+no objects both renders are the same frame, the ratio is exactly 1 and the plate comes back unchanged.
 
 Reference: P. Debevec, "Rendering Synthetic Objects into Real Scenes: Bridging Traditional and Image-based Graphics
 with Global Illumination and High Dynamic Range Photography", SIGGRAPH 1998.
@@ -40,8 +43,9 @@ def differential(with_objects: np.ndarray, without_objects: np.ndarray, plate: n
 
     Returns
     -------
-    ndarray float32 (height, width, 3): ``plate + box_filter(delta)`` with ``delta = with - without`` on floor
-    samples, ``with - plate`` on object samples, 0 elsewhere -- exactly the plate where nothing changed.
+    ndarray float32 (height, width, 3): ``plate + box_filter(delta)`` with ``delta = plate (ratio - 1)`` on floor
+    samples (``ratio = clamp(with / without, 0, 1)``, 1 where ``without`` is 0), ``with - plate`` on object
+    samples, 0 elsewhere -- exactly the plate where nothing changed.
     """
     plate = np.asarray(plate, np.float32)
     a = np.asarray(with_objects, np.float32)
@@ -58,7 +62,11 @@ def differential(with_objects: np.ndarray, without_objects: np.ndarray, plate: n
     delta = np.zeros_like(a)
     floor = ids == floor_id
     obj = (ids != 0) & ~floor
-    delta[floor] = a[floor] - b[floor]
+    ratio = np.ones_like(a)
+    lit = floor[..., None] & (b > 0)
+    np.divide(a, b, out=ratio, where=lit)
+    ratio = np.clip(ratio, 0.0, 1.0)
+    delta[floor] = plate_s[floor] * (ratio[floor] - 1.0)
     delta[obj] = a[obj] - plate_s[obj]
     if not delta.any():
         return plate.copy()
@@ -66,7 +74,7 @@ def differential(with_objects: np.ndarray, without_objects: np.ndarray, plate: n
         delta = delta.reshape(h, k, w, k, 3).mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
     out = plate + delta
     changed = np.any(delta != 0, axis=-1)
-    out[changed] = np.maximum(out[changed], 0.0)      # a shadow cannot take more light than the plate shows
+    out[changed] = np.maximum(out[changed], 0.0)      # float rounding of plate + plate (ratio - 1) at ratio 0
     return out
 
 

@@ -40,7 +40,7 @@ from ._scene import SceneObject, scene_bounds
 from ._shaders import (BASE_FS, CHUNK, GBUFFER_FS, GBUFFER_VS, GPU_CHUNK, LIGHTS_FS, LIGHTS_VS, MAX_STRONG,
                        QUAD_VS, chunk_culling, source)
 from ._shadows import ShadowAtlas
-from ._weak import WeakTables
+from ._weak import WeakTables, shadow_groups
 
 #: Default slope-scaled shadow bias ``(constant, slope)`` in shadow-map texels (see :mod:`._shadows`).
 DEFAULT_BIAS = (1.0, 1.0)
@@ -123,10 +123,16 @@ class Renderer:
     unroll : bool, optional
         Shading passes of :data:`CHUNK` lights with the per-light code unrolled (the fast form on llvmpipe), or of
         :data:`GPU_CHUNK` lights in a loop (GPUs). Default: unrolled on a software renderer.
-    weak_shadows : {'nearest', 'none'}
-        'nearest' (default): each weak light shares the shadow of its nearest strong light (its diffuse part;
+    weak_shadows : {'nearest', 'soft', 'none'}
+        'soft': the weak lights are grouped (:func:`._weak.shadow_groups`, ``soft_groups`` groups) and each group
+        gets a shadow map of its own (no light of its own: rgb 0); every weak light shares the shadow of its
+        nearest strong light or group, softened as an area light of the cluster's angular spread (PCSS, see
+        :data:`._shaders.SOFT_GLSL`) -- no hard borders of the clusters on the ground;
+        'nearest' (default, the fast form): each weak light shares the shadow of its nearest strong light (its diffuse part;
         see :mod:`._weak`), and so does each cut light (:meth:`set_cuts`); 'none': weak and cut lights are
         unshadowed.
+    soft_groups : int
+        With ``weak_shadows='soft'``: shadow maps for the weak lights' groups (default 64).
     chunk : int, optional
         Lights a shading pass (default as ``unroll`` says; 1 = one pass per light, the brute-force baseline).
     ctx : moderngl.Context, optional
@@ -146,11 +152,17 @@ class Renderer:
 
     def __init__(self, objects, camera: Camera | None = None, *, shadow_size: int = 128, bias=DEFAULT_BIAS,
                  supersample: int = 1, weak_res: int = 32, unroll: bool | None = None, chunk: int | None = None,
-                 weak_shadows: str = "nearest", ctx=None):
+                 weak_shadows: str = "nearest", soft_groups: int = 64, ctx=None):
         self.ctx = shared_context() if ctx is None else ctx
-        if weak_shadows not in ("nearest", "none"):
-            raise EnvlightsError(f"weak_shadows must be 'nearest' or 'none', got {weak_shadows!r}")
+        if weak_shadows not in ("nearest", "soft", "none"):
+            raise EnvlightsError(f"weak_shadows must be 'nearest', 'soft' or 'none', got {weak_shadows!r}")
+        if isinstance(soft_groups, bool) or int(soft_groups) != soft_groups or not 0 <= soft_groups <= MAX_STRONG:
+            raise EnvlightsError(f"soft_groups must be an integer in [0, {MAX_STRONG}], got {soft_groups!r}")
         self.weak_shadows = weak_shadows
+        self.soft_groups = int(soft_groups)
+        self._groups = np.zeros((0, 3))
+        self.soft_texture = None
+        self.depth_sampler = None
         self.unroll = is_software(self.ctx) if unroll is None else bool(unroll)
         self.chunk = (CHUNK if self.unroll else GPU_CHUNK) if chunk is None else int(chunk)
         if not 1 <= self.chunk <= GPU_CHUNK:
@@ -296,6 +308,11 @@ class Renderer:
         """
         self.cuts.update(cuts)
 
+    @property
+    def groups(self) -> np.ndarray:
+        """Directions of the weak lights' group shadow maps of the last frame (``weak_shadows='soft'``), ``(g, 3)``."""
+        return self._groups if self.weak_shadows == "soft" else np.zeros((0, 3))
+
     # ------------------------------------------------------------------------------------------ frame
     def render(self, read: bool = True, force_shadows: bool = False):
         """Draw one frame; returns the linear radiance ``(height, width, 3)`` float32 (None with ``read=False``).
@@ -311,6 +328,17 @@ class Renderer:
         d, c = self._strong_all
         if self._ground:            # below the horizon: hidden by the floor from everything above it (exact)
             d, c = d[d[:, 1] > 0], c[d[:, 1] > 0]
+        if self.weak_shadows == "soft":
+            if self._weak_dirty:
+                wd, wc = self._weak_lights
+                if self._ground:
+                    wd, wc = wd[wd[:, 1] > 0], wc[wd[:, 1] > 0]
+                self._groups = shadow_groups(wd, wc, min(self.soft_groups, MAX_STRONG - len(d)))
+            if len(self._groups):   # shadow casters of the weak lights' groups, no light of their own
+                d = np.vstack([d, self._groups])
+                c = np.vstack([c, np.zeros((len(self._groups), 3))])
+                order = np.argsort(-d[:, 1], kind="stable")
+                d, c = d[order], c[order]
         self._strong_dirs, self._strong_rgb = d, c
         drawn = self.shadows.update(self._strong_dirs, self._strong_rgb,
                                     force=force_shadows or self._shadows_dirty)
@@ -321,11 +349,13 @@ class Renderer:
             d, c = self._weak_lights
             if self._ground:        # an unbounded floor hides the lower hemisphere from everything above it
                 d, c = d[d[:, 1] > 0], c[d[:, 1] > 0]
-            strong = self._strong_dirs if self.weak_shadows == "nearest" else None
+            strong = self._strong_dirs if self.weak_shadows != "none" else None
             self.weak.update(d, c, strong=strong)
+            if self.weak_shadows == "soft":
+                self._upload_soft()
             self._weak_dirty = False
             ctx.finish()
-        self.cuts.prepare(self._strong_dirs if self.weak_shadows == "nearest" else None)   # uploads if changed
+        self.cuts.prepare(self._strong_dirs if self.weak_shadows != "none" else None)   # uploads if changed
         t2 = time.perf_counter()
         self._shade()
         ctx.finish()
@@ -341,11 +371,26 @@ class Renderer:
         self.times = times
         return out
 
+    def _upload_soft(self) -> None:
+        """Each cluster's ``tan`` of its disk radius, one R32F texel per strong light (0 without weak lights)."""
+        tan = np.zeros(max(len(self._strong_dirs), 1), np.float32)
+        if self.weak.cluster_count == len(self._strong_dirs):
+            tan[:len(self.weak.cluster_tan)] = self.weak.cluster_tan
+        if self.soft_texture is None or self.soft_texture.width != len(tan):
+            if self.soft_texture is not None:
+                self.soft_texture.release()
+            from moderngl import NEAREST
+            self.soft_texture = self.ctx.texture((len(tan), 1), 1, dtype="f4")
+            self.soft_texture.filter = (NEAREST, NEAREST)
+        self.soft_texture.write(tan.tobytes())
+
     def _lights_program(self, glossy: bool, clusters: bool):
-        key = (glossy, clusters)
+        soft = clusters and self.weak_shadows == "soft"
+        key = (glossy, clusters, soft)
         if key not in self._lights_progs:
             prog = self.ctx.program(vertex_shader=LIGHTS_VS,
-                                    fragment_shader=source(LIGHTS_FS, glossy, self.chunk, self.unroll, clusters))
+                                    fragment_shader=source(LIGHTS_FS, glossy, self.chunk, self.unroll and not soft,
+                                                           clusters, soft))   # unrolled soft taps: too big for llvmpipe
             self._lights_progs[key] = (prog, self.ctx.vertex_array(prog, []))
         return self._lights_progs[key]
 
@@ -415,8 +460,17 @@ class Renderer:
         prog, vao = self._lights_program(glossy, clusters)
         if clusters:
             self.weak.clusters.use(location=6)
+        if clusters and self.weak_shadows == "soft":
+            if self.depth_sampler is None:
+                from moderngl import NEAREST
+                self.depth_sampler = ctx.sampler(repeat_x=False, repeat_y=False, filter=(NEAREST, NEAREST),
+                                                 compare_func="")
+            self.depth_sampler.texture = sh.texture
+            self.depth_sampler.use(location=8)
+            self.soft_texture.use(location=9)
         self._set(prog, {
             "atlas": 1, "g_pos": 2, "g_normal": 3, "g_material": 4, "eye": eye, "clusters": 6, "n_total": n,
+            "atlas_depth": 8, "soft_tan": 9,
             "exponents": exps.tobytes(), "glossy_groups": self.weak.cluster_groups - 1 if clusters else 0,
             "weak_res": float(self.weak.res),
             "grid": (float(sh.cols), float(sh.rows)), "bias": self.bias, "tile_size": float(sh.tile)})
@@ -443,6 +497,8 @@ class Renderer:
         self.fbo.depth_mask = True
         ctx.disable(ctx.BLEND | ctx.DEPTH_TEST)
         ctx.depth_func = "<"
+        if clusters and self.weak_shadows == "soft":
+            self.depth_sampler.clear(location=8)
 
     def read(self) -> np.ndarray:
         """Read the last frame back: ``(height, width, 3)`` float32, row 0 at the top, box-filtered samples."""
@@ -477,4 +533,8 @@ class Renderer:
             if obj is not None:
                 obj.release()
         self.vaos = []
+        for obj in (self.soft_texture, self.depth_sampler):
+            if obj is not None:
+                obj.release()
+        self.soft_texture = self.depth_sampler = None
 

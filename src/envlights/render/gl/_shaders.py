@@ -213,6 +213,47 @@ void main() {
 }
 """
 
+#: Soft shadows of a strong light's cluster of weak lights (percentage-closer soft shadows, Fernando 2005): the
+#: cluster is taken as a disk of lights of angular radius r around the strong light (``tan r`` = ``tan_r``); a
+#: blocker search over the disk of radius ``z_receiver tan r`` (tile units: the orthographic map's depth and
+#: lateral units are the same world length) gives the mean blocker depth, the penumbra radius is
+#: ``(z_receiver - z_blocker) tan r``, and the visibility the mean of SOFT_TAPS hardware-PCF lookups over that disk.
+#: Each tap compares against the receiver's plane at the tap (receiver-plane depth bias), not its centre depth.
+SOFT_GLSL = """
+#define SOFT_TAPS 8
+const vec2 DISK[SOFT_TAPS] = vec2[](vec2(0.2500, 0.0000), vec2(-0.3193, 0.2925), vec2(0.0489, -0.5569),
+    vec2(0.4024, 0.5249), vec2(-0.7385, -0.1306), vec2(0.6996, -0.4450), vec2(-0.2340, 0.8705),
+    vec2(-0.4463, -0.8593));          // a Vogel (golden-angle) disk, radius sqrt((i + 1/2) / 8)
+float soft_visibility(vec2 tile, vec3 a, float tan_r, vec3 n, vec3 ru, vec3 rv, vec3 d, float bias_z) {
+    // receiver plane: depth change per unit of tile u, v (depth and tile units are one world length / 2R')
+    float c = max(dot(n, d), 0.2);
+    vec2 slope = clamp(vec2(dot(n, ru), dot(n, rv)) / (length(ru) * c), -4.0, 4.0);
+    vec2 atlas_size = vec2(textureSize(atlas_depth, 0));
+    float search = min(a.z * tan_r, 0.25);
+    float zsum = 0.0;
+    float blockers = 0.0;
+    for (int i = 0; i < SOFT_TAPS; ++i) {
+        vec2 o = search * DISK[i];
+        vec2 q = a.xy + o;
+        if (q != clamp(q, 0.0, 1.0)) continue;
+        float z = texelFetch(atlas_depth, ivec2((tile + q) / grid * atlas_size), 0).r;
+        float zr = a.z + dot(slope, o) - bias_z;
+        if (z < zr) { zsum += z; blockers += 1.0; }
+    }
+    if (blockers == 0.0) return texture(atlas, vec3((tile + clamp(a.xy, 0.0, 1.0)) / grid, min(a.z - bias_z, 1.0)));
+    float radius = clamp((a.z - zsum / blockers) * tan_r, 1.0 / tile_size, 0.25);
+    float v = 0.0;
+    for (int i = 0; i < SOFT_TAPS; ++i) {
+        vec2 o = radius * DISK[i];
+        vec2 q = a.xy + o;
+        v += (q == clamp(q, 0.0, 1.0))
+             ? texture(atlas, vec3((tile + q) / grid, min(a.z + dot(slope, o) - bias_z, 1.0))) : 1.0;
+    }
+    return v / float(SOFT_TAPS);
+}
+"""
+
+
 #: One chunk of strong lights, added to the base pass (blending ONE, ONE): Lambertian plus the normalised Phong
 #: lobe (compiled in with GLOSSY = 1), each light's visibility from its shadow map (hardware PCF, slope-scaled
 #: bias). ``%(BODY)s`` is the per-light code, repeated for k = 0 .. CHUNK - 1 with constant k.
@@ -221,8 +262,11 @@ LIGHTS_FS = """
 #define CHUNK %(CHUNK)d
 #define GLOSSY %(GLOSSY)d
 #define CLUSTERS %(CLUSTERS)d
+#define SOFT %(SOFT)d
 layout(std140) uniform Chunk { vec4 L[5 * CHUNK]; };
 uniform sampler2DShadow atlas;
+uniform sampler2D atlas_depth;   // the same atlas, read without comparison (soft shadows' blocker search)
+uniform sampler2D soft_tan;      // (n, 1): tan of the angular radius of strong light k's cluster (0: hard)
 uniform sampler2DArray clusters; // weak lights sharing strong light k's shadow: W_k(n), layer base + k
 uniform int base;                // index of the pass's first light
 uniform int n_total;             // strong lights in all (the last pass's padding has no cluster)
@@ -238,7 +282,7 @@ uniform int n_chunk;             // lights in this pass (the looped variant)
 uniform float exponents[16];     // the weak tables' Phong exponents (group g of the cluster array: exponents[g])
 uniform int glossy_groups;       // glossy layer groups of the cluster array (0: none)
 out vec4 colour;
-""" + OCTAHEDRAL + """
+""" + OCTAHEDRAL + SOFT_GLSL + """
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
     vec4 p = texelFetch(g_pos, px, 0);
@@ -260,7 +304,7 @@ void main() {
 #endif
     vec3 diffuse = vec3(0.0);
     vec3 spec = vec3(0.0);
-    float c, vis, tan_theta;
+    float c, vis, wvis, tan_theta, soft;
     vec3 a;
 %(BODY)s
     vec3 radiance = mat.rgb * (1.0 / 3.14159265358979) * diffuse;
@@ -282,12 +326,19 @@ _LIGHT_BODY = """
                               min(a.z - (bias.x + bias.y * tan_theta) / tile_size, 1.0)));
     // outside the map's footprint no bounded occluder can be in the way
     vis = (a.x == clamp(a.x, 0.0, 1.0) && a.y == clamp(a.y, 0.0, 1.0)) ? vis : 1.0;
+    wvis = vis;
+#if CLUSTERS && SOFT
+    soft = texelFetch(soft_tan, ivec2(min(base + %(K)s, n_total - 1), 0), 0).r;
+    if (soft > 0.0)                  // the same for every pixel: no divergence
+        wvis = soft_visibility(vec2(L[%(B)d + 3].w, L[%(B)d + 4].w), a, soft, n, L[%(B)d].xyz, L[%(B)d + 1].xyz,
+                               L[%(B)d + 3].xyz, (bias.x + bias.y * tan_theta) / tile_size);
+#endif
 #if CLUSTERS
-    if (base + %(K)s < n_total) diffuse += vis * textureLod(clusters, vec3(cuv, float(base + %(K)s)), 0.0).rgb;
+    if (base + %(K)s < n_total) diffuse += wvis * textureLod(clusters, vec3(cuv, float(base + %(K)s)), 0.0).rgb;
 #endif
 #if CLUSTERS && GLOSSY
     if (group > 0 && base + %(K)s < n_total)
-        weak_spec += vis * textureLod(clusters, vec3(ruv, float(base + %(K)s + group * n_total)), 0.0).rgb;
+        weak_spec += wvis * textureLod(clusters, vec3(ruv, float(base + %(K)s + group * n_total)), 0.0).rgb;
 #endif
     vis = (c > 0.0) ? vis : 0.0;
     diffuse += (max(c, 0.0) * vis) * L[%(B)d + 4].rgb;
@@ -297,7 +348,8 @@ _LIGHT_BODY = """
 """
 
 
-def source(text: str, glossy: bool = False, chunk: int = CHUNK, unroll: bool = True, clusters: bool = False) -> str:
+def source(text: str, glossy: bool = False, chunk: int = CHUNK, unroll: bool = True, clusters: bool = False,
+           soft: bool = False) -> str:
     """A shader source with the chunk size, the per-light code and the glossy switch filled in (llvmpipe runs
     both sides of a branch, so the Phong lobe's ``pow`` is compiled in only where an object is glossy).
 
@@ -310,7 +362,8 @@ def source(text: str, glossy: bool = False, chunk: int = CHUNK, unroll: bool = T
         body = ("    for (int k = 0; k < n_chunk; ++k) {\n        int B = 5 * k;"
                 + _LIGHT_BODY.replace("%(B)d", "B").replace("%(K)s", "k").replace("\n", "\n    ") + "}\n")
     return (text.replace("%(CHUNK)d", str(chunk)).replace("%(BODY)s", body)
-            .replace("%(GLOSSY)d", "1" if glossy else "0").replace("%(CLUSTERS)d", "1" if clusters else "0"))
+            .replace("%(GLOSSY)d", "1" if glossy else "0").replace("%(CLUSTERS)d", "1" if clusters else "0")
+            .replace("%(SOFT)d", "1" if soft and clusters else "0"))
 
 
 def key(y):

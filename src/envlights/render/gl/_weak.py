@@ -59,6 +59,38 @@ def _one_blas_thread():
     return _CONTROLLER.limit(limits=1, user_api="blas")
 
 
+def shadow_groups(directions, rgb, count: int, iterations: int = 8) -> np.ndarray:
+    """``count`` directions standing for groups of weak lights (power-weighted spherical k-means, deterministic):
+    each gets a shadow map of its own for the weak lights nearest to it (``weak_shadows='soft'``).
+
+    Starts from farthest-point picks (the most powerful light first), then Lloyd iterations: each light to its
+    nearest centre, each centre the normalised power-weighted sum of its lights (an empty group keeps its centre).
+    Returns ``(min(count, m), 3)`` unit vectors.
+    """
+    d = np.asarray(directions, np.float64).reshape(-1, 3)
+    w = np.asarray(rgb, np.float64).reshape(-1, 3) @ np.array([0.2126, 0.7152, 0.0722])
+    w = np.maximum(w, 0.0) + 1e-30
+    m = len(d)
+    g = min(int(count), m)
+    if g <= 0:
+        return np.zeros((0, 3))
+    picks = [int(np.argmax(w))]
+    near = d @ d[picks[0]]
+    for _ in range(1, g):
+        k = int(np.argmin(near))
+        picks.append(k)
+        near = np.maximum(near, d @ d[k])
+    centres = d[picks].copy()
+    for _ in range(iterations):
+        label = np.argmax(d @ centres.T, axis=1)
+        sums = np.zeros_like(centres)
+        np.add.at(sums, label, d * w[:, None])
+        norms = np.linalg.norm(sums, axis=1)
+        ok = norms > 0
+        centres[ok] = sums[ok] / norms[ok, None]
+    return centres
+
+
 def texel_directions(res: int) -> np.ndarray:
     """Unit directions of the texel centres of one octahedral table of ``res x res`` texels and a one-texel border,
     ``((res + 2)^2, 3)`` (row = v). The border texels hold the directions just across the square's edges, which
@@ -97,6 +129,7 @@ class WeakTables:
         self.clusters = None        # texture array: one cluster table per strong light (shared shadows)
         self.cluster_count = 0
         self.cluster_radius = np.zeros(0)
+        self.cluster_tan = np.zeros(0)   # tan of each cluster's disk radius (soft shadows)
         self.cluster_groups = 0     # layer groups of the cluster array: 1 (irradiance) + the glossy exponents
         self.texels = texel_directions(self.res)
 
@@ -203,7 +236,13 @@ class WeakTables:
             nearest = np.argmax(d @ strong.T, axis=1)
             cos = np.einsum("ij,ij->i", d, strong[nearest])
             radius = np.zeros(k)
-            np.maximum.at(radius, nearest, np.arccos(np.clip(cos, -1.0, 1.0)))
+            angle = np.arccos(np.clip(cos, -1.0, 1.0))
+            np.maximum.at(radius, nearest, angle)
+            # soft shadows: the cluster as a disk of the same power-weighted RMS angle (a disk of radius r: r / sqrt 2)
+            y = np.maximum(c.astype(np.float64) @ np.array([0.2126, 0.7152, 0.0722]), 0.0)
+            power = np.bincount(nearest, weights=y, minlength=k)
+            rms = np.sqrt(np.bincount(nearest, weights=y * angle ** 2, minlength=k) / np.maximum(power, 1e-30))
+            self.cluster_tan = np.tan(np.minimum(np.sqrt(2.0) * rms, np.radians(60.0)))
             cols = (3 * nearest[:, None] + np.arange(3)).ravel()
             rows = np.repeat(np.arange(len(d)), 3)
             spread = csr_matrix((c.ravel(), (rows, cols)), shape=(len(d), 3 * k))
