@@ -190,3 +190,30 @@ def test_a_map_finer_than_the_pixels_is_box_filtered_not_aliased():
     # pixel angle 2 tan(45 deg) / 8 x cos(ray, axis) >= 0.25 x 0.6 = 0.15 rad > 2 texels (2 x pi / 64 = 0.098)
     img = _background(gl, rgb, cam)
     np.testing.assert_allclose(img, 1.0, atol=1e-5)
+
+
+# ------------------------------------------------------------------------------------------------ weak lights' shadows
+def test_soft_weak_shadows_have_no_cell_borders_on_the_ground():
+    """72 strong + 5000 weak lights of the shipped city map against Mitsuba's render of the map (96 x 54): with each
+    weak light borrowing its nearest strong light's hard shadow ('nearest') the ground shows edges Mitsuba's render
+    lacks (the strong lights' cell borders) and the error is 4 x that of 216 shadowed lights; with 'soft' there is
+    no such edge and the error is within a fifth of the 216 shadowed lights' (bench: at most it on sunrise, 0.3 %
+    above it here)."""
+    require_gl()
+    try:
+        import mitsuba  # noqa: F401
+    except ImportError:
+        pytest.fail("this comparison needs Mitsuba 3: pip install 'envlights[reference]'")
+    from envlights.bench._gl import gl_weak_shadows
+    from envlights.maps import shipped_maps
+    from envlights.render import Camera
+
+    city = [p for p in shipped_maps() if p.stem == "city"][0]
+    res = gl_weak_shadows(EnvMap.from_file(city), Camera(width=96, height=54), spp=64)
+    rows = {r["case"].split()[-1]: r for r in res["rows"]}
+    shadowed, nearest, soft = rows["shadowed"], rows["nearest"], rows["soft"]
+    assert res["ground_pixels"] > 1500
+    assert nearest["ground_edges"] > 0                  # the measure sees the borders
+    assert soft["ground_edges"] == 0
+    assert nearest["error"] > 2 * shadowed["error"]
+    assert soft["error"] <= 1.2 * shadowed["error"], (soft["error"], shadowed["error"])

@@ -292,3 +292,73 @@ def format_gl_accuracy(result) -> str:
     for method, e in result["errors"].items():
         out.append(f"| {method} | " + " | ".join(f"{e[n]:.4f}" for n in counts) + " |")
     return "\n".join(out)
+
+
+#: Smallest step the ground-edge count takes for an edge: 2 % of the ground's median luminance per pixel (about the
+#: smallest brightness step an eye sees on a smooth surface, Weber's fraction).
+EDGE_STEP = 0.02
+
+
+def ground_edges(image, reference, ground, step: float = EDGE_STEP) -> int:
+    """Ground pixels with an edge the reference lacks: the gradient magnitude of the image's luminance (Gaussian
+    sigma 1 px first, central differences) above the largest of the reference's in the 3 x 3 around the pixel by
+    more than ``step`` times the reference's median ground luminance. ``ground``: boolean mask of floor pixels
+    (silhouettes excluded)."""
+    import cv2
+
+    from ..colour import luminance
+
+    def grad(img):
+        y = cv2.GaussianBlur(luminance(img).astype(np.float32), (0, 0), 1.0)
+        gy, gx = np.gradient(y)
+        return np.hypot(gx, gy)
+
+    g, r = grad(image), grad(reference)
+    r_max = cv2.dilate(r, np.ones((3, 3), np.uint8))
+    scale = float(np.median(luminance(reference)[ground])) if ground.any() else 1.0
+    return int(np.count_nonzero(ground & (g > r_max + step * scale)))
+
+
+def gl_weak_shadows(envmap, camera: Camera | None = None, strong: int = 72, weak: int = 5000, shadowed: int = 216,
+                    spp: int = 256, supersample: int = 2, shadow_size: int = 256, reference=None,
+                    soft_groups: int = 128) -> dict:
+    """The weak lights' shadows on the ground against Mitsuba's render of the map ('spheres' scene): ``shadowed``
+    lights all with shadow maps, and ``strong`` + ``weak`` lights (:func:`envlights.lights.strong_weak`) with
+    ``weak_shadows`` 'nearest' and 'soft'. Per render: the relative RMS error over the geometry pixels and the
+    count of :func:`ground_edges` (floor pixels, two pixels away from any sphere). Returns ``{"rows": [...],
+    "reference": image, "images": {label: image}}``."""
+    import cv2
+
+    from ..render.gl import Renderer, builtin_scene
+
+    cam = Camera(width=640, height=360) if camera is None else camera
+    ref = render_envmap(envmap, cam, spp=spp) if reference is None else reference
+    mask = geometry_mask(cam)
+    cases = [(f"{shadowed} shadowed", generate_lights(envmap, shadowed), "nearest")]
+    split = _strong_weak(envmap, strong, weak)
+    cases += [(f"{strong} + {weak} {mode}", split, mode) for mode in ("nearest", "soft")]
+    rows, images, ground = [], {}, None
+    for label, lights, mode in cases:
+        r = Renderer(builtin_scene("spheres"), cam, supersample=supersample, shadow_size=shadow_size,
+                     weak_shadows=mode, soft_groups=soft_groups)
+        r.set_envmap(envmap)
+        r.set_lights(lights)
+        t = time.perf_counter()
+        img = r.render()
+        seconds = time.perf_counter() - t
+        if ground is None:
+            floor = r.coverage([0]) == 1.0
+            ground = cv2.erode(floor.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+        rows.append({"case": label, "shadow_maps": len(r._strong_dirs), "error": image_error(img, ref, mask),
+                     "ground_edges": ground_edges(img, ref, ground), "seconds": seconds})
+        images[label] = img
+        r.release()
+    return {"rows": rows, "reference": ref, "images": images, "ground_pixels": int(ground.sum())}
+
+
+def format_gl_weak_shadows(result) -> str:
+    out = ["| lights | shadow maps | error vs Mitsuba | ground edges Mitsuba lacks | frame s |", "|---|---|---|---|---|"]
+    for r in result["rows"]:
+        out.append(f"| {r['case']} | {r['shadow_maps']} | {r['error']:.4f} | {r['ground_edges']} | "
+                   f"{r['seconds']:.1f} |")
+    return "\n".join(out)

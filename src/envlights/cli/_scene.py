@@ -66,8 +66,8 @@ def add_scene_arguments(p: argparse.ArgumentParser, builtin: bool = True) -> Non
                     help="soft (render and composite's default): the weak lights get group shadow maps of their "
                          "own and soft shadows (PCSS) from their nearest strong light or group; nearest (view's "
                          "default, faster): each shares its nearest strong light's hard shadow; none: unshadowed")
-    lg.add_argument("--soft-groups", type=_positive_int, default=64,
-                    help="with --weak-shadows soft: shadow maps for groups of weak lights (default 64)")
+    lg.add_argument("--soft-groups", type=_positive_int, default=128,
+                    help="with --weak-shadows soft: shadow maps for groups of weak lights (default 128)")
     c = p.add_argument_group("camera (CONVENTIONS.md: horizontal field of view)")
     c.add_argument("--camera-origin", type=_vec3, help="eye x,y,z (default: framing the scene)")
     c.add_argument("--camera-target", type=_vec3, help="point looked at x,y,z")

@@ -132,7 +132,7 @@ class Renderer:
         see :mod:`._weak`), and so does each cut light (:meth:`set_cuts`); 'none': weak and cut lights are
         unshadowed.
     soft_groups : int
-        With ``weak_shadows='soft'``: shadow maps for the weak lights' groups (default 64).
+        With ``weak_shadows='soft'``: shadow maps for the weak lights' groups (default 128).
     chunk : int, optional
         Lights a shading pass (default as ``unroll`` says; 1 = one pass per light, the brute-force baseline).
     ctx : moderngl.Context, optional
@@ -152,7 +152,7 @@ class Renderer:
 
     def __init__(self, objects, camera: Camera | None = None, *, shadow_size: int = 128, bias=DEFAULT_BIAS,
                  supersample: int = 1, weak_res: int = 32, unroll: bool | None = None, chunk: int | None = None,
-                 weak_shadows: str = "nearest", soft_groups: int = 64, ctx=None):
+                 weak_shadows: str = "nearest", soft_groups: int = 128, ctx=None):
         self.ctx = shared_context() if ctx is None else ctx
         if weak_shadows not in ("nearest", "soft", "none"):
             raise EnvlightsError(f"weak_shadows must be 'nearest', 'soft' or 'none', got {weak_shadows!r}")

@@ -29,6 +29,12 @@ from ._shaders import QUAD_VS, WEAK_FS
 
 #: Most Phong exponents the tables take at once (uniform array of 16, layer 0 = irradiance).
 MAX_GLOSSY_LAYERS = 15
+#: Radius of the disk a cluster's soft shadow is cast by, in units of the cluster's power-weighted RMS angle from
+#: its shadow map's direction. A uniform disk of radius r has an RMS angle of r / sqrt(2) (factor 1.41); PCSS's
+#: penumbra from the mean blocker depth is wider than the true one. Measured (``gl_weak_shadows``, city map,
+#: 96 x 54, Mitsuba at 128 spp): 64 groups 0.0158 / 0.0159 / 0.0175 at factors 0.7 / 1.0 / 2.0; 128 groups
+#: 0.01548 / 0.01547 / 0.01548 at 0.5 / 0.6 / 0.7 (216 shadowed lights: 0.01543).
+SOFT_SPREAD = 0.6
 #: Most weak lights (one row of a texture).
 MAX_WEAK = 16384
 
@@ -238,11 +244,11 @@ class WeakTables:
             radius = np.zeros(k)
             angle = np.arccos(np.clip(cos, -1.0, 1.0))
             np.maximum.at(radius, nearest, angle)
-            # soft shadows: the cluster as a disk of the same power-weighted RMS angle (a disk of radius r: r / sqrt 2)
+            # soft shadows: the cluster as a disk of radius SOFT_SPREAD x its power-weighted RMS angle
             y = np.maximum(c.astype(np.float64) @ np.array([0.2126, 0.7152, 0.0722]), 0.0)
             power = np.bincount(nearest, weights=y, minlength=k)
             rms = np.sqrt(np.bincount(nearest, weights=y * angle ** 2, minlength=k) / np.maximum(power, 1e-30))
-            self.cluster_tan = np.tan(np.minimum(np.sqrt(2.0) * rms, np.radians(60.0)))
+            self.cluster_tan = np.tan(np.minimum(SOFT_SPREAD * rms, np.radians(60.0)))
             cols = (3 * nearest[:, None] + np.arange(3)).ravel()
             rows = np.repeat(np.arange(len(d)), 3)
             spread = csr_matrix((c.ravel(), (rows, cols)), shape=(len(d), 3 * k))
