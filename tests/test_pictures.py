@@ -217,3 +217,82 @@ def test_soft_weak_shadows_have_no_cell_borders_on_the_ground():
     assert soft["ground_edges"] == 0
     assert nearest["error"] > 2 * shadowed["error"]
     assert soft["error"] <= 1.2 * shadowed["error"], (soft["error"], shadowed["error"])
+
+
+# ------------------------------------------------------------------------------------------------ silhouettes
+def _contour_dips(value, labels, drop=0.2) -> int:
+    """Contour pixels of each object (label > 1: an object pixel with a 4-neighbour of another label) whose value
+    is below ``(1 - drop)`` times that of every contour pixel of the object among its 8 neighbours (at least 2)."""
+    h, w = labels.shape
+    count = 0
+    for k in np.unique(labels[labels > 1]):
+        m = labels == k
+        pad = np.pad(m, 1)
+        contour = m & ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
+        for i, j in zip(*np.nonzero(contour)):
+            a, b = slice(max(i - 1, 0), i + 2), slice(max(j - 1, 0), j + 2)
+            nb = value[a, b][contour[a, b]]
+            nb = np.delete(nb, np.flatnonzero((np.argwhere(contour[a, b]) == [i - a.start, j - b.start]).all(1)))
+            if len(nb) >= 2 and value[i, j] < (1 - drop) * nb.min():
+                count += 1
+    return count
+
+
+@pytest.mark.parametrize("bias, specks, mode", [(None, False, "nearest"), (None, False, "soft"),
+                                               ((0.0, 0.0), True, "nearest")])
+def test_no_dark_specks_on_the_silhouettes_of_the_demo_scene(bias, specks, mode):
+    """The demo scene (the built-in spheres, 216 lights of the shipped city map, every one with a shadow map): along
+    each sphere's silhouette no pixel's shadow visibility (shadowed / unshadowed radiance of the same lights) dips
+    20 % below both of its neighbours along the silhouette; nor with 72 + 5000 lights and soft weak shadows (the
+    render command's default). With no shadow bias the test sees the specks."""
+    gl = require_gl()
+    from envlights import generate_lights
+    from envlights.maps import shipped_maps
+    from envlights.render import Camera
+
+    env = EnvMap.from_file([p for p in shipped_maps() if p.stem == "city"][0])
+    if mode == "soft":
+        from envlights.lights import strong_weak
+        lights = strong_weak(env, 72, 5000)
+    else:
+        lights = generate_lights(env, 216)
+    cam = Camera(width=160, height=120)
+    options = {"weak_shadows": mode} if bias is None else {"bias": bias}
+    shadowed = gl.Renderer(gl.builtin_scene("spheres"), cam, **options)
+    shadowed.set_envmap(env)
+    shadowed.set_lights(lights)
+    lit = shadowed.render()
+    labels = shadowed.ids.copy()
+    open_ = gl.Renderer(gl.builtin_scene("spheres"), cam, weak_shadows="none")
+    open_.set_envmap(env)
+    open_.set_lights(lights, strong=0)
+    unshadowed = open_.render()
+    for r in (shadowed, open_):
+        r.release()
+    from envlights.colour import luminance
+    y0 = luminance(unshadowed)
+    vis = np.where(y0 > 1e-6, luminance(lit) / np.maximum(y0, 1e-6), 1.0)
+    dips = _contour_dips(vis, labels)
+    assert (dips > 0) == specks, dips
+
+
+def test_shadow_catcher_ratio_is_clamped_to_0_1_and_scales_the_plate():
+    """On floor samples the composite is the plate times with / without, clamped to [0, 1]: a plate 5 x brighter
+    than the local floor keeps its brightness outside the shadow and is darkened by the same fraction inside it
+    (a difference would subtract the local scene's absolute shadow and leave the bright plate's shadow too light);
+    a render brighter than its 'without' (not possible with direct light, forced here) is clamped to the plate."""
+    require_gl()
+    from envlights.render.gl import differential
+
+    rng = np.random.default_rng(4)
+    without = rng.uniform(0.5, 1.0, (8, 8, 3)).astype(np.float32)
+    ratio = rng.uniform(0.0, 1.0, (8, 8, 3)).astype(np.float32)
+    with_ = without * ratio
+    with_[0, 0] = without[0, 0] * 3.0                  # brighter than without: ratio clamped to 1
+    plate = 5.0 * rng.uniform(0.5, 1.0, (8, 8, 3)).astype(np.float32)
+    ids = np.ones((8, 8), np.int32)                    # all floor
+    out = differential(with_, without, plate, ids)
+    expected = plate * np.clip(with_ / without, 0.0, 1.0)
+    np.testing.assert_allclose(out, expected, rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(out[0, 0], plate[0, 0])
+    assert np.all(out <= plate + 1e-6) and np.all(out >= 0)
