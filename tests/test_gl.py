@@ -91,7 +91,7 @@ def test_a_sphere_shadow_falls_where_geometry_says_without_acne_or_peter_panning
 def test_background_is_the_maps_bilinear_lookup_in_each_pixel_direction(gl):
     """The background pixels equal the numpy reference of the lookup (render/gl/_background.py: bilinear, seam
     wrapped, poles blended), float32 direction rounding aside; at a map texel's centre that is the texel."""
-    from envlights.render.gl._background import lookup_bilinear
+    from envlights.render.gl import lookup_bilinear
 
     rng = np.random.default_rng(3)
     env = EnvMap(rng.uniform(0.1, 5.0, (16, 32, 3)).astype(np.float32), name="noise")

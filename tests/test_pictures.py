@@ -204,7 +204,7 @@ def test_soft_weak_shadows_have_no_cell_borders_on_the_ground():
         import mitsuba  # noqa: F401
     except ImportError:
         pytest.fail("this comparison needs Mitsuba 3: pip install 'envlights[reference]'")
-    from envlights.bench._gl import gl_weak_shadows
+    from envlights.bench import gl_weak_shadows
     from envlights.maps import shipped_maps
     from envlights.render import Camera
 

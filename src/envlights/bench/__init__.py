@@ -19,7 +19,8 @@ from ._batch import batch_throughput, format_batch, make_maps
 from ._bigmaps import BIG_CASES, big_map, big_maps, format_big
 from ._common import default_maps, machine, parse_method, resized
 from ._gl import (SPEED_COUNTS, SPEED_SIZES, format_gl_accuracy, format_gl_speed, gl_accuracy, gl_baseline,
-                  gl_cuts_speed, gl_floors, gl_speed, load_average, upper_hemisphere)
+                  gl_cuts_speed, gl_floors, gl_speed, load_average, upper_hemisphere, gl_weak_shadows,
+                  format_gl_weak_shadows, ground_edges)
 from ._motion import CORRESPONDENCE, MOTION_METHODS, changes, format_motion, light_moves, motion
 from ._lights import (accurate_steps, format_accurate_steps, format_accurate_vs_variance_min, format_lights,
                       lights_quality, lights_speed)
@@ -36,4 +37,5 @@ __all__ = ["speed", "format_speed", "quality", "format_quality", "format_targets
            "lights_quality", "lights_speed", "format_lights", "format_accurate_vs_variance_min", "accurate_steps",
            "format_accurate_steps", "batch_throughput", "format_batch", "make_maps", "gl_speed", "gl_accuracy",
            "gl_baseline", "format_gl_speed", "format_gl_accuracy", "gl_floors", "load_average", "gl_cuts_speed",
-           "upper_hemisphere", "SPEED_SIZES", "SPEED_COUNTS"]
+           "upper_hemisphere", "SPEED_SIZES", "SPEED_COUNTS", "gl_weak_shadows", "format_gl_weak_shadows",
+           "ground_edges"]

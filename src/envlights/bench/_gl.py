@@ -23,7 +23,11 @@ CPU-bound frame approaches ``cpu_ms / c``.
 
 Accuracy (:func:`gl_accuracy`): the 'spheres' scene of ``bench render`` as meshes, lit by n lights (all strong),
 against Mitsuba's path-traced render under the map itself: relative RMS error over the geometry pixels, and the
-largest difference between the background pixels and the map's radiance in their directions.
+background pixels against the map's bilinear lookup in their directions.
+
+Weak lights' shadows (:func:`gl_weak_shadows`): 216 shadowed lights and 72 strong + 5000 weak lights with
+``weak_shadows`` 'nearest' and 'soft' against Mitsuba's render of the map: the error, and the count of ground
+pixels with an edge Mitsuba's render lacks (:func:`ground_edges`).
 """
 from __future__ import annotations
 
@@ -236,7 +240,8 @@ def gl_accuracy(envmap, methods=("progressive",), counts=ACCURACY_COUNTS, camera
 
     Returns ``{"errors": {method: {n: relative RMS}}, "renderer_errors": {method: relative RMS against Mitsuba
     rendering the same lights}, "background": {pixels, checked, equal} (background pixels,
-    those not within 1e-2 texel of a map texel's edge, those equal to the map's texel), "reference_seconds": float,
+    those under magnification, those within 1e-4 of a texel step of the bilinear lookup of
+    :mod:`envlights.render.gl._background`), "reference_seconds": float,
     "images": {...}}``.
     """
     from ..render.gl import Renderer, builtin_scene
@@ -260,7 +265,9 @@ def gl_accuracy(envmap, methods=("progressive",), counts=ACCURACY_COUNTS, camera
             if n == same_lights:
                 renderer_errors[method] = image_error(img, render_lights(lights, cam), mask)
     renderer.release()
-    # background: one sample a pixel, at its centre, must be the map's texel in that direction
+    # background: one sample a pixel, at its centre, must be the map's bilinear lookup in that direction
+    from ..render.gl import lookup_bilinear
+
     flat = Renderer(builtin_scene("spheres"), cam)
     flat.set_envmap(envmap)
     flat.set_lights(generate_lights(envmap, counts[0], method=methods[0]))
@@ -274,13 +281,13 @@ def gl_accuracy(envmap, methods=("progressive",), counts=ACCURACY_COUNTS, camera
     d = forward + x[None, :, None] * right + y[:, None, None] * up
     d /= np.linalg.norm(d, axis=-1, keepdims=True)
     ll = envmap.to_latlong()
-    h, w = ll.shape
-    u = (np.arctan2(d[..., 0], -d[..., 2]) / (2 * np.pi)) % 1.0 * w
-    v = np.arccos(np.clip(d[..., 1], -1, 1)) / np.pi * h
-    # pixels whose direction lies within 1e-2 texel of a texel edge may fall either side (float32 atan / acos
-    # on the GPU: ~1e-5 rad on llvmpipe)
-    clear = bg & (np.abs(u - np.rint(u)) > 1e-2) & (np.abs(v - np.rint(v)) > 1e-2)
-    equal = np.all(img[clear] == ll.lookup(d[clear]).astype(np.float32), axis=-1)
+    # pixels finer than the map's texels (level 0 of the pyramid: lod <= 0) are checked against the numpy
+    # lookup, to 1e-4 of the map's largest texel step (float32 directions and atan on the GPU)
+    pixel = 2 * tan_x / cam.width * (d @ forward)
+    clear = bg & (pixel <= np.pi / ll.shape[0])
+    expected = lookup_bilinear(ll.rgb, d[clear])
+    step = float(np.abs(np.diff(ll.rgb, axis=1)).max()) if ll.shape[1] > 1 else 1.0
+    equal = np.all(np.abs(img[clear] - expected) <= 1e-4 * step + 1e-6 * np.abs(expected), axis=-1)
     background = {"pixels": int(bg.sum()), "checked": int(clear.sum()), "equal": int(equal.sum())}
     return {"errors": errors, "renderer_errors": renderer_errors, "background": background, "reference_seconds": ref_seconds,
             "images": images, "mask_pixels": int(mask.sum())}

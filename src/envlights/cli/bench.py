@@ -91,7 +91,10 @@ def add_parser(sub) -> None:
     r.add_argument("--renderer", choices=("mitsuba", "gl"), default="mitsuba",
                    help="mitsuba: light sets against the map's reference (default); gl: the real-time renderer's "
                         "speed (ms a frame by pass) and accuracy against Mitsuba")
-    r.add_argument("--gl-parts", default="speed,accuracy", help="with --renderer gl: speed, accuracy or both")
+    r.add_argument("--gl-parts", default="speed,accuracy",
+                   help="with --renderer gl: some of speed, accuracy, shadows (the weak lights' shadows on the "
+                        "ground: 216 shadowed vs 72 + 5000 nearest / soft against Mitsuba, at --gl-sizes or "
+                        "640x360); default speed,accuracy")
     r.add_argument("--frames", type=_positive_int, default=8, help="with --renderer gl: timed frames per row (8)")
     r.add_argument("--gl-sizes", type=_gl_sizes, default=None, metavar="WxH[,WxH...]",
                    help="with --renderer gl: image sizes of the speed rows (default 320x240,1280x720)")
@@ -284,8 +287,8 @@ def cmd_bench_render_gl(args) -> int:
 
     check_writable(args.json)
     parts = {p.strip() for p in args.gl_parts.split(",")}
-    if not parts or not parts <= {"speed", "accuracy"}:
-        raise EnvlightsError(f"--gl-parts '{args.gl_parts}': expected speed, accuracy or speed,accuracy")
+    if not parts or not parts <= {"speed", "accuracy", "shadows"}:
+        raise EnvlightsError(f"--gl-parts '{args.gl_parts}': expected some of speed, accuracy, shadows")
     check_map_options(args)
     path = args.map or str(default_maps()[0])
     envmap = load_map(args, path)
@@ -342,8 +345,24 @@ def cmd_bench_render_gl(args) -> int:
         for method, e in acc["renderer_errors"].items():
             print(f"216 {method} lights, the GL render against Mitsuba rendering the same lights (the renderer's own "
                   f"error): {e:.4f}")
-        print(f"background: {b['equal']} of {b['checked']} pixels checked (of {b['pixels']}; the rest lie within "
-              f"1e-2 texel of a texel edge) equal the map's texel in their direction")
+        print(f"background: {b['equal']} of {b['checked']} pixels checked (of {b['pixels']}; the rest span more "
+              f"than a texel) equal the map's bilinear lookup in their direction")
+    if "shadows" in parts:
+        from ..bench import format_gl_weak_shadows, gl_weak_shadows
+        from ..render import Camera
+
+        w, h = (args.gl_sizes or ((640, 360),))[0]
+        res = gl_weak_shadows(envmap, Camera(width=w, height=h), **({} if args.spp is None else {"spp": args.spp}))
+        out["shadows"] = {"rows": res["rows"], "ground_pixels": res["ground_pixels"], "width": w, "height": h}
+        print(f"\nweak lights' shadows: {w}x{h}, 'spheres' scene, against Mitsuba's render of the map; ground edges: "
+              f"floor pixels ({res['ground_pixels']}) whose gradient exceeds the reference's 3 x 3 maximum by 2 % of "
+              f"the ground's median luminance")
+        print(format_gl_weak_shadows(res))
+        rows = {r["case"]: r for r in res["rows"]}
+        soft, shadowed = rows["72 + 5000 soft"], rows["216 shadowed"]
+        ok = soft["error"] <= shadowed["error"] and soft["ground_edges"] == 0
+        print(f"72 + 5000 soft: error {soft['error']:.4f} (216 shadowed: {shadowed['error']:.4f}), "
+              f"{soft['ground_edges']} ground edges: {'PASS' if ok else 'FAIL'}")
     if args.json:
         write_json(args.json, out)
     return 0

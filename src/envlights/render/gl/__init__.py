@@ -10,6 +10,7 @@
 Needs the extra ``envlights[gl]`` (moderngl, glcontext, trimesh) and a GL driver (``apt-get install libegl1
 libgl1-mesa-dri`` on a machine without one).
 """
+from ._background import lookup_bilinear
 from ._composite import composite, differential
 from ._cutpass import CutLights
 from ._context import INSTALL_HINT, create_context, gl_info, is_software, shared_context
@@ -26,4 +27,4 @@ __all__ = ["Renderer", "FrameTimes", "split_lights", "read_light_sets", "DEFAULT
            "ground_plane", "sphere_object", "uv_sphere", "load_mesh", "scene_bounds", "BUILTIN_SCENES",
            "MESH_SUFFIXES", "composite", "differential", "create_context", "shared_context", "gl_info",
            "is_software", "INSTALL_HINT", "MAX_STRONG", "ShadowAtlas", "WeakTables", "oct_decode", "JsonlFollower",
-           "VideoFollower", "light_set_of", "CutLights"]
+           "VideoFollower", "light_set_of", "CutLights", "lookup_bilinear"]
