@@ -1,8 +1,11 @@
 """The README's side-by-side picture: the demo scene (the built-in spheres) under each shipped map, the real-time
 renderer (72 strong + 5000 weak lights, soft weak shadows) next to Mitsuba 3's path-traced render of the map itself.
 
-Both halves of a row use one exposure, the map's default EV (envlights.colour.default_exposure), and the ACES
-filmic curve with the sRGB transfer function (envlights.colour.tonemap), as ``envlights render`` writes PNGs.
+Both halves of a row use one exposure and the ACES filmic curve with the sRGB transfer function
+(envlights.colour.tonemap), as ``envlights render`` writes PNGs. The exposure is the map's default EV
+(envlights.colour.default_exposure), lowered where it would put the median luminance of Mitsuba's render over the
+scene's geometry above 1: ``min(EV, log2(1 / Y))`` (a mostly black map such as the studio's has a tiny median
+luminance; its default EV of +5.4 whites the scene out).
 
     PYTHONPATH=src python scripts/readme_pictures.py [-o docs/readme/renders.png] [--size 320x180] [--spp 256]
 """
@@ -27,7 +30,8 @@ def main(argv=None) -> int:
     from envlights.io import atomic_path
     from envlights.lights import strong_weak
     from envlights.maps import shipped_maps
-    from envlights.render import Camera, render_envmap
+    from envlights.colour import luminance
+    from envlights.render import Camera, geometry_mask, render_envmap
     from envlights.render.gl import Renderer, builtin_scene
 
     width, height = (int(v) for v in args.size.lower().split("x"))
@@ -46,13 +50,14 @@ def main(argv=None) -> int:
         t = time.perf_counter()
         ref = render_envmap(env, cam, spp=args.spp)
         ref_s = time.perf_counter() - t
+        ev = min(ev, float(np.log2(1.0 / float(np.median(luminance(ref)[geometry_mask(cam)])))))
         tiles = []
-        for img, label in ((gl, f"envlights GL, 72 + 5000 lights ({gl_s:.1f} s, llvmpipe)"),
-                           (ref, f"Mitsuba 3, the map, {args.spp} spp ({ref_s:.0f} s)")):
+        for img, label in ((gl, f"envlights (GL, 72+5000 lights), EV {ev:+.1f}"),
+                           (ref, f"Mitsuba 3 ({args.spp} spp)")):
             px = np.ascontiguousarray(to_uint8(tonemap(img, exposure=2.0 ** ev, curve="aces"))[..., ::-1])
-            cv2.putText(px, f"{path.stem}: {label}", (6, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.36, (20, 20, 20), 2,
+            cv2.putText(px, f"{path.stem}: {label}", (6, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (20, 20, 20), 2,
                         cv2.LINE_AA)
-            cv2.putText(px, f"{path.stem}: {label}", (6, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.36, (255, 255, 255), 1,
+            cv2.putText(px, f"{path.stem}: {label}", (6, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1,
                         cv2.LINE_AA)
             tiles.append(px)
         rows.append(np.hstack(tiles))
