@@ -105,7 +105,10 @@ def add_parser(sub) -> None:
     r.add_argument("--renderer", choices=("mitsuba", "gl"), default="mitsuba",
                    help="mitsuba: light sets against the map's reference (default); gl: the real-time renderer's "
                         "speed (ms a frame by pass) and accuracy against Mitsuba")
-    r.add_argument("--gl-parts", default="speed,accuracy", help="with --renderer gl: speed, accuracy or both")
+    r.add_argument("--gl-parts", default="speed,accuracy",
+                   help="with --renderer gl: some of speed, accuracy, shadows (the weak lights' shadows on the "
+                        "ground: 216 shadowed vs 72 + 5000 nearest / soft against Mitsuba, at --gl-sizes or "
+                        "640x360); default speed,accuracy")
     r.add_argument("--frames", type=_positive_int, default=8, help="with --renderer gl: timed frames per row (8)")
     r.add_argument("--gl-sizes", type=_gl_sizes, default=None, metavar="WxH[,WxH...]",
                    help="with --renderer gl: image sizes of the speed rows (default 320x240,1280x720)")

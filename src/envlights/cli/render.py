@@ -6,8 +6,8 @@ from pathlib import Path
 from ..errors import EnvlightsError
 from ._common import _positive_int, check_writable
 from ._progress import frames_bar
-from ._scene import (add_scene_arguments, scene_inputs, build_renderer, lights_frames, load_env, load_objects, scene_camera,
-                     write_image, write_movie)
+from ._scene import (add_scene_arguments, build_renderer, lights_frames, load_env, load_objects, picture_exposure,
+                     scene_camera, scene_inputs, write_image, write_movie)
 
 
 def add_parser(sub) -> None:
@@ -15,17 +15,20 @@ def add_parser(sub) -> None:
     r = sub.add_parser("render", help="render meshes lit by a light set with shadows (OpenGL, headless)",
                        description="Render meshes (or the built-in spheres) under a map's lights with one shadow "
                                    "map per strong light; the map is the background. Writes linear EXR, "
-                                   "tone-mapped PNG, or with --lights FILE.jsonl an MP4 animation.")
+                                   "PNG (fixed exposure --exposure EV, ACES filmic tone curve, sRGB), or with "
+                                   "--lights FILE.jsonl an MP4 animation (one exposure for every frame).")
     add_scene_arguments(r)
     r.add_argument("-o", "--output", required=True, help="out.exr (linear), out.png (tone-mapped) or out.mp4")
     r.add_argument("--fps", type=_positive_int, default=25, help="frames a second of an MP4 (default 25)")
     r.add_argument("--times", action="store_true", help="print the milliseconds of each pass")
+    r.set_defaults(weak_shadows="soft")
     r.set_defaults(func=cmd_render)
 
     c = sub.add_parser("composite", help="put synthetic objects into a photograph (differential rendering)",
                        description="Differential rendering (Debevec 1998): a local floor (y = --floor-height) "
                                    "stands for the real floor; the scene is rendered with and without the "
-                                   "objects and the difference is added to the background plate.")
+                                   "objects and the difference is added to the background plate. PNG output: "
+                                   "the plate's exposure (--exposure EV, default from --env), ACES filmic, sRGB.")
     c.add_argument("--background", required=True, help="the plate: an HDR image seen by the camera (EXR, HDR)")
     add_scene_arguments(c, builtin=False, env_help="the HDR map of the lighting where the plate was taken (a "
                         "light probe or lat-long capture, same world frame as the camera): the lights, and the cuts "
@@ -35,6 +38,7 @@ def add_parser(sub) -> None:
     c.add_argument("--floor-height", type=float, default=None,
                    help="height of the local floor (default: the lowest point of the meshes)")
     c.add_argument("-o", "--output", required=True, help="out.exr (linear) or out.png (tone-mapped)")
+    c.set_defaults(weak_shadows="soft")
     c.set_defaults(func=cmd_composite)
 
 
@@ -77,13 +81,15 @@ def cmd_render(args) -> int:
             bar.update(1)
     if bar is not None:
         bar.close()
+    ev = picture_exposure(args, env, frames[0][0])
     args.steps.step("write")
     if suffix == ".mp4":
-        write_movie(args.output, images, args.fps, args.exposure)
+        write_movie(args.output, images, args.fps, ev)
     else:
-        write_image(args.output, images[0], args.exposure)
+        write_image(args.output, images[0], ev)
     print(f"{args.output}: {camera.width} x {camera.height}, {len(images)} frame(s), "
-          f"{len(frames[0][0])} lights ({len(renderer._strong_dirs)} with shadow maps)"
+          f"{len(frames[0][0])} lights ({len(renderer._strong_dirs) - len(renderer.groups)} with shadow maps)"
+          + (f" + {len(renderer.groups)} shadow maps of weak-light groups (soft)" if len(renderer.groups) else "")
           + (f" + {renderer.cuts.count} unshadowed cut lights ({len(args._cuts)} cuts)" if renderer.cuts.count else ""))
     renderer.release()
     return 0
@@ -135,7 +141,7 @@ def cmd_composite(args) -> int:
     args.steps.step("render")
     image, _ = composite(factory, objects, plate, floor)
     args.steps.step("write")
-    write_image(args.output, image, args.exposure)
+    write_image(args.output, image, picture_exposure(args, env, lights))
     print(f"{args.output}: {len(objects)} object(s) composited into {args.background}")
     return 0
 

@@ -5,8 +5,8 @@ One code path for a GPU and for Mesa's llvmpipe (headless EGL, :mod:`._context`)
 1. the **shadow pass** (:class:`._shadows.ShadowAtlas`): one orthographic depth map per strong light, all in one
    instanced draw, redrawn only for the lights that moved or when the geometry moved;
 2. the **weak-light tables** (:class:`._weak.WeakTables`), rebuilt when the weak lights change;
-3. the **shading pass**: the map as background (exact texel lookup in the pixel's ray direction,
-   ../shared/CONVENTIONS.md), then every object, each fragment looping over the strong lights (hardware PCF
+3. the **shading pass**: the map as background (bilinear in the pixel's ray direction, seamless at the lat-long
+   seam and the poles, trilinear where a pixel spans several texels: :mod:`._background`), then every object, each fragment looping over the strong lights (hardware PCF
    lookup of the light's shadow map) and adding the weak lights' table lookups;
 4. with angular cuts set (:meth:`Renderer.set_cuts`), the **cuts pass** (:mod:`._cutpass`): each fragment loops
    over the (unshadowed) lights of its normal's cut.
@@ -27,79 +27,23 @@ Output is linear HDR radiance in a float32 framebuffer (map pixel units), read b
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from ...errors import EnvlightsError
 from .._camera import Camera, _camera
 from ._context import is_software, shared_context
+from ._background import MAX_LEVELS, pole_values, pyramid, stacked
 from ._cutpass import CutLights
+from ._frame import FrameTimes, _view_proj, split_lights
 from ._scene import SceneObject, scene_bounds
 from ._shaders import (BASE_FS, CHUNK, GBUFFER_FS, GBUFFER_VS, GPU_CHUNK, LIGHTS_FS, LIGHTS_VS, MAX_STRONG,
                        QUAD_VS, chunk_culling, source)
 from ._shadows import ShadowAtlas
-from ._weak import WeakTables
+from ._weak import WeakTables, shadow_groups
 
 #: Default slope-scaled shadow bias ``(constant, slope)`` in shadow-map texels (see :mod:`._shadows`).
 DEFAULT_BIAS = (1.0, 1.0)
-
-
-@dataclass
-class FrameTimes:
-    """Wall-clock milliseconds of the parts of the last frame (each pass ended with ``glFinish``)."""
-
-    shadow: float = 0.0
-    weak: float = 0.0
-    shading: float = 0.0
-    readback: float = 0.0
-    shadow_maps_drawn: int = 0
-    extra: dict = field(default_factory=dict)
-
-    @property
-    def frame(self) -> float:
-        """Shadow + weak tables + shading (what a displayed frame costs; the readback is apart)."""
-        return self.shadow + self.weak + self.shading
-
-
-def split_lights(lightset, strong: int | None = None):
-    """Strong (shadowed) and weak light indices of a light set.
-
-    ``strong`` given: the first ``strong`` lights are strong (CONVENTIONS.md: the strong ones come first).
-    Otherwise the light set's own flags -- :attr:`LightSet.strong` (the per-light ``"strong"`` keys of its JSON,
-    as :func:`envlights.lights.strong_weak` makes them), or a list in ``extra['strong']`` -- else every light is
-    strong.
-    """
-    n = len(lightset)
-    if strong is not None:
-        if isinstance(strong, bool) or int(strong) != strong or strong < 0:
-            raise EnvlightsError(f"number of strong lights must be a non-negative integer, got {strong!r}")
-        k = min(int(strong), n)
-        return np.arange(k), np.arange(k, n)
-    flags = getattr(lightset, "strong", None)
-    if flags is None and isinstance(getattr(lightset, "extra", None), dict):
-        flags = lightset.extra.get("strong")
-    if flags is not None:
-        flags = np.asarray(flags, dtype=bool).reshape(-1)
-        if len(flags) != n:
-            raise EnvlightsError(f"the light set has {n} lights but {len(flags)} 'strong' flags")
-        return np.flatnonzero(flags), np.flatnonzero(~flags)
-    return np.arange(n), np.arange(0)
-
-
-def _view_proj(cam: Camera, near: float, far: float) -> np.ndarray:
-    right, up, forward = cam.basis()
-    origin = np.asarray(cam.origin, np.float64)
-    view = np.eye(4)
-    view[0, :3], view[1, :3], view[2, :3] = right, up, -forward
-    view[:3, 3] = -view[:3, :3] @ origin
-    tan_x = np.tan(np.radians(cam.fov) / 2.0)
-    tan_y = tan_x * cam.height / cam.width
-    proj = np.zeros((4, 4))
-    proj[0, 0], proj[1, 1] = 1.0 / tan_x, 1.0 / tan_y
-    proj[2, 2], proj[2, 3] = -(far + near) / (far - near), -2.0 * far * near / (far - near)
-    proj[3, 2] = -1.0
-    return proj @ view
 
 
 class Renderer:
@@ -122,10 +66,16 @@ class Renderer:
     unroll : bool, optional
         Shading passes of :data:`CHUNK` lights with the per-light code unrolled (the fast form on llvmpipe), or of
         :data:`GPU_CHUNK` lights in a loop (GPUs). Default: unrolled on a software renderer.
-    weak_shadows : {'nearest', 'none'}
-        'nearest' (default): each weak light shares the shadow of its nearest strong light (its diffuse part;
+    weak_shadows : {'nearest', 'soft', 'none'}
+        'soft': the weak lights are grouped (:func:`._weak.shadow_groups`, ``soft_groups`` groups) and each group
+        gets a shadow map of its own (no light of its own: rgb 0); every weak light shares the shadow of its
+        nearest strong light or group, softened as an area light of the cluster's angular spread (PCSS, see
+        :data:`._shaders.SOFT_GLSL`) -- no hard borders of the clusters on the ground;
+        'nearest' (default, the fast form): each weak light shares the shadow of its nearest strong light (its diffuse part;
         see :mod:`._weak`), and so does each cut light (:meth:`set_cuts`); 'none': weak and cut lights are
         unshadowed.
+    soft_groups : int
+        With ``weak_shadows='soft'``: shadow maps for the weak lights' groups (default 128).
     chunk : int, optional
         Lights a shading pass (default as ``unroll`` says; 1 = one pass per light, the brute-force baseline).
     ctx : moderngl.Context, optional
@@ -145,11 +95,17 @@ class Renderer:
 
     def __init__(self, objects, camera: Camera | None = None, *, shadow_size: int = 128, bias=DEFAULT_BIAS,
                  supersample: int = 1, weak_res: int = 32, unroll: bool | None = None, chunk: int | None = None,
-                 weak_shadows: str = "nearest", ctx=None):
+                 weak_shadows: str = "nearest", soft_groups: int = 128, ctx=None):
         self.ctx = shared_context() if ctx is None else ctx
-        if weak_shadows not in ("nearest", "none"):
-            raise EnvlightsError(f"weak_shadows must be 'nearest' or 'none', got {weak_shadows!r}")
+        if weak_shadows not in ("nearest", "soft", "none"):
+            raise EnvlightsError(f"weak_shadows must be 'nearest', 'soft' or 'none', got {weak_shadows!r}")
+        if isinstance(soft_groups, bool) or int(soft_groups) != soft_groups or not 0 <= soft_groups <= MAX_STRONG:
+            raise EnvlightsError(f"soft_groups must be an integer in [0, {MAX_STRONG}], got {soft_groups!r}")
         self.weak_shadows = weak_shadows
+        self.soft_groups = int(soft_groups)
+        self._groups = np.zeros((0, 3))
+        self.soft_texture = None
+        self.depth_sampler = None
         self.unroll = is_software(self.ctx) if unroll is None else bool(unroll)
         self.chunk = (CHUNK if self.unroll else GPU_CHUNK) if chunk is None else int(chunk)
         if not 1 <= self.chunk <= GPU_CHUNK:
@@ -167,6 +123,9 @@ class Renderer:
         self.weak = WeakTables(ctx, weak_res)
         self.cuts = CutLights(ctx)
         self.env_texture = None
+        self._env_levels = 0
+        self._env_size = (1, 1)
+        self._env_poles = (b"", b"")
         self.fbo = self.colour = self.depth = self.gfbo = self.key_depth = None
         self.gtex: list = []
         self.objects: list[SceneObject] = []
@@ -232,20 +191,31 @@ class Renderer:
         self.view_proj = _view_proj(cam, near, far)
 
     def set_envmap(self, envmap) -> None:
-        """The map shown as background (its lat-long form, float32, sampled texel-exact); None: black."""
-        rgb = (np.zeros((1, 1, 3), np.float32) if envmap is None
+        """The map shown as background (its lat-long form, float32; filtered as :mod:`._background` says); None:
+        black."""
+        rgb = (np.zeros((2, 2, 3), np.float32) if envmap is None
                else np.ascontiguousarray(np.asarray(envmap.to_latlong().rgb, dtype=np.float32)))
         h, w = rgb.shape[:2]
         limit = int(self.ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384))
         if max(h, w) > limit:
             raise EnvlightsError(f"the map is {w} x {h}, over this GL's texture limit of {limit}")
-        if self.env_texture is None or self.env_texture.size != (w, h):
+        levels = pyramid(rgb)
+        image = stacked(levels)
+        if max(image.shape[:2]) > limit:
+            levels, image = levels[:1], rgb
+        size = (image.shape[1], image.shape[0])
+        if self.env_texture is None or self.env_texture.size != size:
             if self.env_texture is not None:
                 self.env_texture.release()
-            self.env_texture = self.ctx.texture((w, h), 3, dtype="f4")
             from moderngl import NEAREST
+            self.env_texture = self.ctx.texture(size, 3, dtype="f4")
             self.env_texture.filter = (NEAREST, NEAREST)
-        self.env_texture.write(rgb.tobytes())   # row 0 = the map's top row (texelFetch by row index)
+        self.env_texture.write(image.tobytes())    # row 0 = the map's top row (texelFetch by row index)
+        self._env_levels = len(levels)
+        self._env_size = (w, h)
+        top, bottom = pole_values(levels)
+        self._env_poles = tuple(np.vstack([p, np.zeros((MAX_LEVELS - len(p), 3), np.float32)]).tobytes()
+                                for p in (top, bottom))
 
     def set_lights(self, lightset, strong: int | None = None) -> None:
         """Strong lights get shadow maps (redrawn for those that moved), weak ones go into the tables.
@@ -281,6 +251,11 @@ class Renderer:
         """
         self.cuts.update(cuts)
 
+    @property
+    def groups(self) -> np.ndarray:
+        """Directions of the weak lights' group shadow maps of the last frame (``weak_shadows='soft'``), ``(g, 3)``."""
+        return self._groups if self.weak_shadows == "soft" else np.zeros((0, 3))
+
     # ------------------------------------------------------------------------------------------ frame
     def render(self, read: bool = True, force_shadows: bool = False):
         """Draw one frame; returns the linear radiance ``(height, width, 3)`` float32 (None with ``read=False``).
@@ -296,6 +271,17 @@ class Renderer:
         d, c = self._strong_all
         if self._ground:            # below the horizon: hidden by the floor from everything above it (exact)
             d, c = d[d[:, 1] > 0], c[d[:, 1] > 0]
+        if self.weak_shadows == "soft":
+            if self._weak_dirty:
+                wd, wc = self._weak_lights
+                if self._ground:
+                    wd, wc = wd[wd[:, 1] > 0], wc[wd[:, 1] > 0]
+                self._groups = shadow_groups(wd, wc, min(self.soft_groups, MAX_STRONG - len(d)))
+            if len(self._groups):   # shadow casters of the weak lights' groups, no light of their own
+                d = np.vstack([d, self._groups])
+                c = np.vstack([c, np.zeros((len(self._groups), 3))])
+                order = np.argsort(-d[:, 1], kind="stable")
+                d, c = d[order], c[order]
         self._strong_dirs, self._strong_rgb = d, c
         drawn = self.shadows.update(self._strong_dirs, self._strong_rgb,
                                     force=force_shadows or self._shadows_dirty)
@@ -306,11 +292,13 @@ class Renderer:
             d, c = self._weak_lights
             if self._ground:        # an unbounded floor hides the lower hemisphere from everything above it
                 d, c = d[d[:, 1] > 0], c[d[:, 1] > 0]
-            strong = self._strong_dirs if self.weak_shadows == "nearest" else None
+            strong = self._strong_dirs if self.weak_shadows != "none" else None
             self.weak.update(d, c, strong=strong)
+            if self.weak_shadows == "soft":
+                self._upload_soft()
             self._weak_dirty = False
             ctx.finish()
-        self.cuts.prepare(self._strong_dirs if self.weak_shadows == "nearest" else None)   # uploads if changed
+        self.cuts.prepare(self._strong_dirs if self.weak_shadows != "none" else None)   # uploads if changed
         t2 = time.perf_counter()
         self._shade()
         ctx.finish()
@@ -326,11 +314,26 @@ class Renderer:
         self.times = times
         return out
 
+    def _upload_soft(self) -> None:
+        """Each cluster's ``tan`` of its disk radius, one R32F texel per strong light (0 without weak lights)."""
+        tan = np.zeros(max(len(self._strong_dirs), 1), np.float32)
+        if self.weak.cluster_count == len(self._strong_dirs):
+            tan[:len(self.weak.cluster_tan)] = self.weak.cluster_tan
+        if self.soft_texture is None or self.soft_texture.width != len(tan):
+            if self.soft_texture is not None:
+                self.soft_texture.release()
+            from moderngl import NEAREST
+            self.soft_texture = self.ctx.texture((len(tan), 1), 1, dtype="f4")
+            self.soft_texture.filter = (NEAREST, NEAREST)
+        self.soft_texture.write(tan.tobytes())
+
     def _lights_program(self, glossy: bool, clusters: bool):
-        key = (glossy, clusters)
+        soft = clusters and self.weak_shadows == "soft"
+        key = (glossy, clusters, soft)
         if key not in self._lights_progs:
             prog = self.ctx.program(vertex_shader=LIGHTS_VS,
-                                    fragment_shader=source(LIGHTS_FS, glossy, self.chunk, self.unroll, clusters))
+                                    fragment_shader=source(LIGHTS_FS, glossy, self.chunk, self.unroll and not soft,
+                                                           clusters, soft))   # unrolled soft taps: too big for llvmpipe
             self._lights_progs[key] = (prog, self.ctx.vertex_array(prog, []))
         return self._lights_progs[key]
 
@@ -378,7 +381,9 @@ class Renderer:
             "env": 0, "g_pos": 2, "g_normal": 3, "g_material": 4, "weak_table": 5,
             "cam_right": tuple(right), "cam_up": tuple(up), "cam_forward": tuple(forward), "eye": eye,
             "tan_half": (tan_x, tan_x * cam.height / cam.width), "size": (float(w), float(h)),
-            "weak_layers": self.weak.layers, "weak_res": float(self.weak.res), "exponents": exps.tobytes()})
+            "weak_layers": self.weak.layers, "weak_res": float(self.weak.res), "exponents": exps.tobytes(),
+            "pole_top": self._env_poles[0], "pole_bottom": self._env_poles[1], "env_levels": self._env_levels,
+            "env_size": self._env_size})
         self.base_vao.render(vertices=3)
         glossy = any(o.specular > 0 for o in self.objects)
         if self.cuts.count:         # added, no depth test (so no depth write: the base pass's key stays)
@@ -398,8 +403,17 @@ class Renderer:
         prog, vao = self._lights_program(glossy, clusters)
         if clusters:
             self.weak.clusters.use(location=6)
+        if clusters and self.weak_shadows == "soft":
+            if self.depth_sampler is None:
+                from moderngl import NEAREST
+                self.depth_sampler = ctx.sampler(repeat_x=False, repeat_y=False, filter=(NEAREST, NEAREST),
+                                                 compare_func="")
+            self.depth_sampler.texture = sh.texture
+            self.depth_sampler.use(location=8)
+            self.soft_texture.use(location=9)
         self._set(prog, {
             "atlas": 1, "g_pos": 2, "g_normal": 3, "g_material": 4, "eye": eye, "clusters": 6, "n_total": n,
+            "atlas_depth": 8, "soft_tan": 9,
             "exponents": exps.tobytes(), "glossy_groups": self.weak.cluster_groups - 1 if clusters else 0,
             "weak_res": float(self.weak.res),
             "grid": (float(sh.cols), float(sh.rows)), "bias": self.bias, "tile_size": float(sh.tile)})
@@ -426,6 +440,8 @@ class Renderer:
         self.fbo.depth_mask = True
         ctx.disable(ctx.BLEND | ctx.DEPTH_TEST)
         ctx.depth_func = "<"
+        if clusters and self.weak_shadows == "soft":
+            self.depth_sampler.clear(location=8)
 
     def read(self) -> np.ndarray:
         """Read the last frame back: ``(height, width, 3)`` float32, row 0 at the top, box-filtered samples."""
@@ -460,4 +476,8 @@ class Renderer:
             if obj is not None:
                 obj.release()
         self.vaos = []
+        for obj in (self.soft_texture, self.depth_sampler):
+            if obj is not None:
+                obj.release()
+        self.soft_texture = self.depth_sampler = None
 

@@ -1,0 +1,298 @@
+"""Pictures for looking at: the one exposure (EV from the map's median luminance) and the ACES filmic tone curve
+(envlights.colour), used alike by render, composite and their MP4s."""
+import numpy as np
+import pytest
+
+from envlights import EnvMap
+from envlights.colour import MID_GREY, aces_filmic, default_exposure, tonemap, weighted_median
+
+from gl_helpers import require_gl
+
+
+def test_aces_curve_is_narkowicz_fit_clamped_and_monotone():
+    x = np.concatenate([[0.0], np.geomspace(1e-4, 1e3, 400)])
+    f = aces_filmic(x)
+    assert f[0] == 0.0 and np.all(np.diff(f) >= 0) and f.max() == 1.0 and f.min() >= 0.0
+    # the fit's value at 1 (2.54 / 3.16) and its asymptote 2.51 / 2.43 > 1, hence the clamp
+    assert aces_filmic(1.0) == pytest.approx(2.54 / 3.16, rel=1e-15)
+    assert aces_filmic(-3.0) == 0.0
+    # tonemap('aces') = sRGB OETF of the curve of the exposed value
+    v = tonemap([[0.09, 0.09, 0.09]], exposure=2.0, curve="aces")[0, 0]
+    a = aces_filmic(0.18)
+    assert v == pytest.approx(1.055 * a ** (1 / 2.4) - 0.055, rel=1e-12)
+
+
+def test_default_exposure_is_log2_of_mid_grey_over_the_solid_angle_weighted_median():
+    assert default_exposure(np.full((8, 16, 3), 2.0)) == pytest.approx(np.log2(MID_GREY / 2.0), abs=1e-12)
+    # two polar caps of 5 rows each at 10 over a band of 6 rows at 1: most pixels (10 of 16 rows) are bright, but
+    # the caps hold 2 (1 - cos(5 pi / 16)) / 2 = 0.44 of the sphere, so the median by solid angle is 1
+    h = 16
+    rgb = np.ones((h, 2 * h, 3))
+    rgb[:5], rgb[-5:] = 10.0, 10.0
+    assert np.median(rgb[..., 1]) == 10.0 and 1.0 - np.cos(5 * np.pi / 16) < 0.5
+    assert default_exposure(rgb) == pytest.approx(np.log2(MID_GREY / 1.0), abs=1e-12)
+    rgb[5], rgb[-6] = 10.0, 10.0                      # 6 rows a cap: 1 - cos(6 pi / 16) = 0.62 > 0.5
+    assert default_exposure(rgb) == pytest.approx(np.log2(MID_GREY / 10.0), abs=1e-12)
+    # an EnvMap gives the same as its lat-long array (its own solid angles)
+    rng = np.random.default_rng(3)
+    img = rng.lognormal(0.0, 2.0, (12, 24, 3)).astype(np.float32)
+    assert default_exposure(EnvMap(img)) == pytest.approx(default_exposure(img), abs=1e-6)
+    # a mostly black map: the median of the lit part; an all-black one: 0
+    dark = np.zeros((8, 16, 3))
+    dark[3, 2] = 0.36
+    assert default_exposure(dark) == pytest.approx(-1.0, abs=1e-12)
+    assert default_exposure(np.zeros((8, 16, 3))) == 0.0
+
+
+def test_weighted_median_counts_weights_not_samples():
+    assert weighted_median([1.0, 2.0, 3.0], [1.0, 1.0, 1.0]) == 2.0
+    assert weighted_median([1.0, 2.0, 3.0], [0.1, 0.1, 5.0]) == 3.0
+    assert weighted_median([1.0, np.nan, 3.0], [3.0, 9.0, 1.0]) == 1.0
+    assert np.isnan(weighted_median([], []))
+
+
+def _ball(tmp_path):
+    import trimesh
+    path = tmp_path / "ball.ply"
+    trimesh.creation.icosphere(subdivisions=2, radius=0.5).apply_translation((0, 0.5, 0)).export(path)
+    return path
+
+
+def test_plate_render_and_composite_share_one_exposure(tmp_path):
+    """The composite PNG shows the plate's untouched pixels exactly as the plate tone-mapped at the map's EV, and a
+    bright patch added to the plate changes no other pixel (no per-image auto exposure)."""
+    require_gl()
+    import cv2
+
+    from envlights.cli import main
+    from envlights.io import write_exr
+
+    rng = np.random.default_rng(5)
+    env_rgb = rng.uniform(0.2, 3.0, (16, 32, 3)).astype(np.float32)
+    env = tmp_path / "env.exr"
+    write_exr(env, env_rgb)
+    plate_rgb = rng.uniform(0.0, 2.0, (24, 32, 3)).astype(np.float32)
+    ev = default_exposure(env_rgb)
+    expected = np.round(tonemap(plate_rgb, exposure=2.0 ** ev, curve="aces") * 255).astype(np.uint8)
+    outs = []
+    for k, patch in enumerate((0.0, 500.0)):
+        p = plate_rgb.copy()
+        p[0:3, 0:3] += patch                        # a sun in the plate's corner, away from the object
+        plate = tmp_path / f"plate{k}.exr"
+        write_exr(plate, p)
+        out = tmp_path / f"comp{k}.png"
+        assert main(["composite", "--background", str(plate), "--env", str(env), "-n", "8", "--mesh",
+                     str(_ball(tmp_path)), "--camera-origin", "0,1.5,3", "--camera-target", "0,0.3,0",
+                     "-o", str(out)]) == 0
+        outs.append(cv2.imread(str(out))[..., ::-1])
+    same = np.all(outs[0] == expected, axis=-1)
+    assert same.mean() > 0.3 and (~same).sum() > 20    # the object and its shadow changed pixels, the rest is the plate
+    # the plate's region: equal in both composites, and equal to the plate at the same EV
+    region = same.copy()
+    region[0:3, 0:3] = False
+    np.testing.assert_array_equal(outs[1][region], expected[region])
+    # a render of the map at the same default EV: its background pixels are the map at 2**EV as well
+    png = tmp_path / "render.png"
+    assert main(["render", "--env", str(env), "-n", "8", "--scene", "plane", "--size", "16x12", "-o",
+                 str(png)]) == 0
+    exr = tmp_path / "render.exr"
+    assert main(["render", "--env", str(env), "-n", "8", "--scene", "plane", "--size", "16x12", "-o",
+                 str(exr)]) == 0
+    from envlights.io import read_hdr
+    lin = read_hdr(exr)
+    want = np.round(tonemap(lin, exposure=2.0 ** ev, curve="aces") * 255).astype(np.uint8)
+    np.testing.assert_array_equal(cv2.imread(str(png))[..., ::-1], want)
+    assert main(["render", "--env", str(env), "-n", "8", "--scene", "plane", "--size", "16x12", "--exposure", "1",
+                 "-o", str(png)]) == 0
+    want = np.round(tonemap(lin, exposure=2.0, curve="aces") * 255).astype(np.uint8)
+    np.testing.assert_array_equal(cv2.imread(str(png))[..., ::-1], want)
+
+
+# ------------------------------------------------------------------------------------------------ the background
+def _background(gl, rgb, cam):
+    r = gl.Renderer([], cam)
+    r.set_envmap(EnvMap(np.asarray(rgb, np.float32)))
+    r.set_lights(_no_lights())
+    img = r.render()
+    assert np.all(r.ids == 0)
+    r.release()
+    return img
+
+
+def _no_lights():
+    from envlights import LightSet
+    return LightSet(np.zeros((0, 3)), np.zeros((0, 3)))
+
+
+def _texel_directions(h, w):
+    return EnvMap(np.ones((h, w, 3), np.float32)).directions
+
+
+@pytest.mark.parametrize("view", ["seam", "north", "south", "side"])
+def test_background_of_a_smooth_map_is_within_the_bilinear_bound_at_seam_and_poles(view):
+    """A map g(d) = a + b.d sampled at its texel centres: the background in every pixel direction is within the
+    bilinear interpolation bound ``|b| ((h_theta^2 + h_phi^2) / 8 + (h_theta / 2)^3)`` of g (second derivatives of g
+    in (theta, phi) are at most |b|; the polar half-rows blend to the row mean, off by at most |b| h_theta^2 / 8 and
+    |b| (h_theta / 2)^3), plus 1e-4 of float32 direction rounding. A texel-nearest lookup is off by up to
+    |b| h / 2 ~ 10 x that, a pole clamped to the first row by |b| h_theta / 2."""
+    gl = require_gl()
+    from envlights.render import Camera
+    from gl_helpers import camera_rays
+
+    h, w = 16, 32
+    a, b = 1.0, np.array([0.3, -0.4, 0.3])
+    g = a + _texel_directions(h, w) @ b
+    rgb = np.repeat(g[..., None], 3, axis=-1)
+    targets = {"seam": ((0, 0, -1), (0, 1, 0)), "north": ((0.05, 1, 0.02), (0, 0, -1)),
+               "south": ((0.02, -1, 0.05), (0, 0, -1)), "side": ((1, 0.3, 0.2), (0, 1, 0))}
+    target, up = targets[view]
+    cam = Camera(origin=(0, 0, 0), target=target, up=up, fov=100.0, width=40, height=30)
+    img = _background(gl, rgb, cam)
+    d = camera_rays(cam)
+    exact = a + d @ b
+    ht, hp = np.pi / h, 2 * np.pi / w
+    bound = np.linalg.norm(b) * ((ht ** 2 + hp ** 2) / 8 + (ht / 2) ** 3) + 1e-4
+    err = np.abs(img[..., 1] - exact)
+    assert err.max() <= bound, (err.max(), bound)
+    assert np.ptp(exact) > 20 * bound          # the view spans a real gradient
+    np.testing.assert_allclose(img[..., 0], img[..., 2], atol=1e-6)
+
+
+def test_a_feature_across_the_seam_renders_as_the_same_feature_away_from_it():
+    """A bright blob at -z straddles the lat-long seam (u = 0 = 1). Rolling the map by half its width puts the blob
+    at +z, mid-map; a camera turned by 180 degrees sees the same picture (up to float32 direction rounding)."""
+    gl = require_gl()
+    from envlights.render import Camera
+
+    h, w = 16, 32
+    d = _texel_directions(h, w)
+    blob = 1.0 + 5.0 * np.exp(-np.sum((d - [0, 0.1, -1]) ** 2, axis=-1) / (2 * 0.35 ** 2))
+    rgb = np.stack([blob, 0.5 * blob, np.ones_like(blob)], axis=-1)
+    assert rgb[:, 0, 0].max() > 4 and rgb[:, -1, 0].max() > 4          # the blob is on both sides of the seam
+    cams = [Camera(origin=(0, 0, 0), target=(0, 0.1, -1), fov=80.0, width=40, height=30),
+            Camera(origin=(0, 0, 0), target=(0, 0.1, 1), fov=80.0, width=40, height=30)]
+    across = _background(gl, rgb, cams[0])
+    mid = _background(gl, np.roll(rgb, w // 2, axis=1), cams[1])
+    # slope of the interpolant <= 5 per texel step over 0.2 rad; float32 directions ~1e-6 rad
+    np.testing.assert_allclose(across, mid, rtol=0, atol=1e-3)
+
+
+def test_a_map_finer_than_the_pixels_is_box_filtered_not_aliased():
+    """A texel checkerboard of 0 and 2 (mean 1) seen with pixels of more than two texels: the trilinear lookup
+    reads the 2 x 2 means (all exactly 1), where a level-0 lookup would show 0 .. 2."""
+    gl = require_gl()
+    from envlights.render import Camera
+
+    h, w = 64, 128
+    i, j = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
+    rgb = np.repeat((2.0 * ((i + j) % 2))[..., None], 3, axis=-1)
+    cam = Camera(origin=(0, 0, 0), target=(1, 0.2, -0.5), fov=90.0, width=8, height=6)
+    # pixel angle 2 tan(45 deg) / 8 x cos(ray, axis) >= 0.25 x 0.6 = 0.15 rad > 2 texels (2 x pi / 64 = 0.098)
+    img = _background(gl, rgb, cam)
+    np.testing.assert_allclose(img, 1.0, atol=1e-5)
+
+
+# ------------------------------------------------------------------------------------------------ weak lights' shadows
+def test_soft_weak_shadows_have_no_cell_borders_on_the_ground():
+    """72 strong + 5000 weak lights of the shipped city map against Mitsuba's render of the map (96 x 54): with each
+    weak light borrowing its nearest strong light's hard shadow ('nearest') the ground shows edges Mitsuba's render
+    lacks (the strong lights' cell borders) and the error is 4 x that of 216 shadowed lights; with 'soft' there is
+    no such edge and the error is within a fifth of the 216 shadowed lights' (bench: at most it on sunrise, 0.3 %
+    above it here)."""
+    require_gl()
+    try:
+        import mitsuba  # noqa: F401
+    except ImportError:
+        pytest.fail("this comparison needs Mitsuba 3: pip install 'envlights[reference]'")
+    from envlights.bench import gl_weak_shadows
+    from envlights.maps import shipped_maps
+    from envlights.render import Camera
+
+    city = [p for p in shipped_maps() if p.stem == "city"][0]
+    res = gl_weak_shadows(EnvMap.from_file(city), Camera(width=96, height=54), spp=64)
+    rows = {r["case"].split()[-1]: r for r in res["rows"]}
+    shadowed, nearest, soft = rows["shadowed"], rows["nearest"], rows["soft"]
+    assert res["ground_pixels"] > 1500
+    assert nearest["ground_edges"] > 0                  # the measure sees the borders
+    assert soft["ground_edges"] == 0
+    assert nearest["error"] > 2 * shadowed["error"]
+    assert soft["error"] <= 1.2 * shadowed["error"], (soft["error"], shadowed["error"])
+
+
+# ------------------------------------------------------------------------------------------------ silhouettes
+def _contour_dips(value, labels, drop=0.2) -> int:
+    """Contour pixels of each object (label > 1: an object pixel with a 4-neighbour of another label) whose value
+    is below ``(1 - drop)`` times that of every contour pixel of the object among its 8 neighbours (at least 2)."""
+    h, w = labels.shape
+    count = 0
+    for k in np.unique(labels[labels > 1]):
+        m = labels == k
+        pad = np.pad(m, 1)
+        contour = m & ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
+        for i, j in zip(*np.nonzero(contour)):
+            a, b = slice(max(i - 1, 0), i + 2), slice(max(j - 1, 0), j + 2)
+            nb = value[a, b][contour[a, b]]
+            nb = np.delete(nb, np.flatnonzero((np.argwhere(contour[a, b]) == [i - a.start, j - b.start]).all(1)))
+            if len(nb) >= 2 and value[i, j] < (1 - drop) * nb.min():
+                count += 1
+    return count
+
+
+@pytest.mark.parametrize("bias, specks, mode", [(None, False, "nearest"), (None, False, "soft"),
+                                               ((0.0, 0.0), True, "nearest")])
+def test_no_dark_specks_on_the_silhouettes_of_the_demo_scene(bias, specks, mode):
+    """The demo scene (the built-in spheres, 216 lights of the shipped city map, every one with a shadow map): along
+    each sphere's silhouette no pixel's shadow visibility (shadowed / unshadowed radiance of the same lights) dips
+    20 % below both of its neighbours along the silhouette; nor with 72 + 5000 lights and soft weak shadows (the
+    render command's default). With no shadow bias the test sees the specks."""
+    gl = require_gl()
+    from envlights import generate_lights
+    from envlights.maps import shipped_maps
+    from envlights.render import Camera
+
+    env = EnvMap.from_file([p for p in shipped_maps() if p.stem == "city"][0])
+    if mode == "soft":
+        from envlights.lights import strong_weak
+        lights = strong_weak(env, 72, 5000)
+    else:
+        lights = generate_lights(env, 216)
+    cam = Camera(width=160, height=120)
+    options = {"weak_shadows": mode} if bias is None else {"bias": bias}
+    shadowed = gl.Renderer(gl.builtin_scene("spheres"), cam, **options)
+    shadowed.set_envmap(env)
+    shadowed.set_lights(lights)
+    lit = shadowed.render()
+    labels = shadowed.ids.copy()
+    open_ = gl.Renderer(gl.builtin_scene("spheres"), cam, weak_shadows="none")
+    open_.set_envmap(env)
+    open_.set_lights(lights, strong=0)
+    unshadowed = open_.render()
+    for r in (shadowed, open_):
+        r.release()
+    from envlights.colour import luminance
+    y0 = luminance(unshadowed)
+    vis = np.where(y0 > 1e-6, luminance(lit) / np.maximum(y0, 1e-6), 1.0)
+    dips = _contour_dips(vis, labels)
+    assert (dips > 0) == specks, dips
+
+
+def test_shadow_catcher_ratio_is_clamped_to_0_1_and_scales_the_plate():
+    """On floor samples the composite is the plate times with / without, clamped to [0, 1]: a plate 5 x brighter
+    than the local floor keeps its brightness outside the shadow and is darkened by the same fraction inside it
+    (a difference would subtract the local scene's absolute shadow and leave the bright plate's shadow too light);
+    a render brighter than its 'without' (not possible with direct light, forced here) is clamped to the plate."""
+    require_gl()
+    from envlights.render.gl import differential
+
+    rng = np.random.default_rng(4)
+    without = rng.uniform(0.5, 1.0, (8, 8, 3)).astype(np.float32)
+    ratio = rng.uniform(0.0, 1.0, (8, 8, 3)).astype(np.float32)
+    with_ = without * ratio
+    with_[0, 0] = without[0, 0] * 3.0                  # brighter than without: ratio clamped to 1
+    plate = 5.0 * rng.uniform(0.5, 1.0, (8, 8, 3)).astype(np.float32)
+    ids = np.ones((8, 8), np.int32)                    # all floor
+    out = differential(with_, without, plate, ids)
+    expected = plate * np.clip(with_ / without, 0.0, 1.0)
+    np.testing.assert_allclose(out, expected, rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(out[0, 0], plate[0, 0])
+    assert np.all(out <= plate + 1e-6) and np.all(out >= 0)
