@@ -59,7 +59,7 @@ demo: setup
 	@mkdir -p $(OUT)
 	$(VENV)/bin/envlights sample src/envlights/data/hdri/city.exr -n 64 --method accurate -o $(OUT)/city-accurate-64.json --plot $(OUT)/city-accurate-64.png
 	$(VENV)/bin/envlights sample src/envlights/data/hdri/city.exr -n 256 --method progressive -o $(OUT)/city-progressive-256.json --plot $(OUT)/city-progressive-256.png
-	$(VENV)/bin/envlights video "synthetic:turn?frames=44&width=128" -n 32 -o $(OUT)/turn-stable-32.jsonl
+	$(VENV)/bin/envlights video "synthetic:turn?frames=44&width=128" -n 32 -o $(OUT)/turn-steady-32.jsonl
 	@echo "demo: light sets, pictures and a light stream in $(OUT)/"
 
 # The suite on TEST_JOBS processes (pytest-xdist; default: the cores, at most 8 -- the suite's longest tests set the

@@ -203,7 +203,7 @@ def _one_go(spec, n, **source):
     from envlights.temporal import LightStream
     from envlights.video import open_source
 
-    stream, sets = LightStream(n, "progressive", filter="fir", warp="cdf"), []   # the batch's video defaults
+    stream, sets = LightStream(n, "progressive", filter="fir", warp="cdf"), []   # the chunkable stream
     with open_source(spec, on_error="stop", **source) as src:
         for frame in src:
             sets += [s.to_dict() for s in stream.push(frame)]
@@ -221,8 +221,8 @@ def test_a_chunked_video_equals_one_run_light_for_light(cluster, tmp_path):
             write_exr(folder / f"f{frame.index}.exr", frame.envmap.rgb)
     ok, pre, post = chunking(8, "progressive", warp="cdf")
     assert ok and (pre, post) == (4, 4)
-    s = run_batch([spec, str(folder)], tmp_path / "out", 8, video_method="progressive", chunk=5,
-                  exports=["usd"], scheduler=cluster.address, progress=False, timeout=300)
+    s = run_batch([spec, str(folder)], tmp_path / "out", 8, video_method="progressive", filter="fir",
+                  video_options={"warp": "cdf"}, chunk=5, exports=["usd"], scheduler=cluster.address, progress=False, timeout=300)
     assert not s.failed and s.tasks == 10                            # 5 chunks of each video
     assert len({w for names in s.where.values() for w in names}) == 2
     for name, source in (("moving-light-frames-23-width-64", spec), ("frames", str(folder))):
@@ -246,7 +246,7 @@ def test_a_stateful_method_is_one_task_and_still_equals_one_run(tmp_path):
     from envlights.temporal import LightStream
     from envlights.video import open_source
 
-    stream, want = LightStream(8, "progressive", filter="iir", warp="cdf"), []            # the batch default warp
+    stream, want = LightStream(8, "progressive", filter="iir"), []          # as envlights video: the flow warp
     with open_source(spec, on_error="stop") as src:
         for frame in src:
             want += [x.to_dict() for x in stream.push(frame)]
@@ -273,3 +273,21 @@ def test_batch_cli_in_process_and_its_one_line_errors(maps, tmp_path, capsys):
     assert main(["batch", str(maps[0]), "-n", "4", "-o", str(tmp_path / "no" / "out")]) == 2
     assert "does not exist" in capsys.readouterr().err
 
+
+
+def test_a_video_in_a_batch_is_what_envlights_video_writes(tmp_path):
+    """The batch's video output equals ``envlights video`` for the same input and options: the default stream
+    (steady lights, no filter) by default, and the same method and filter where they are given (issue 15: the
+    batch used to make progressive / cdf / FIR lights of a video unless told otherwise)."""
+    spec = "synthetic:turn?frames=12&width=64"
+    for extra in ([], ["--method", "progressive", "--filter", "fir"]):
+        out = tmp_path / f"out{len(extra)}"
+        assert main(["batch", spec, "-n", "8", "-o", str(out), "--workers", "0", "--progress", "off", *extra]) == 0
+        lines = tmp_path / f"video{len(extra)}.jsonl"
+        assert main(["video", spec, "-n", "8", "-o", str(lines), "--progress", "off", *extra]) == 0
+        got = [json.loads(l) for l in (out / "turn-frames-12-width-64.jsonl").read_text().splitlines()]
+        want = [json.loads(l) for l in lines.read_text().splitlines()]
+        assert len(got) == len(want) == 12
+        for g, w in zip(got, want):
+            assert g["method"] == w["method"] == ("progressive" if extra else "steady")
+            assert g["frame"] == w["frame"] and g["lights"] == w["lights"] and g["total_rgb"] == w["total_rgb"]

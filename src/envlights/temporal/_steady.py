@@ -10,7 +10,8 @@ one frame. Steady lights keep the directions still until the map's energy has *m
   half of the blocks: an exposure change is no motion). Energy that moved shows as a loss in some blocks
   balanced by a gain in others; energy that dimmed (an occluder, a lamp off) or brightened (a lamp on) in place
   shows as a loss or a gain alone. The moved share ``min(gain, loss) / total`` above :data:`MOVED` starts the
-  following. Camera noise (1-2 % a pixel) gives 0.001-0.002 on these blocks; a sun moving 0.2 degrees, or
+  following. Camera noise of sigma a pixel gives about 0.56 sigma / sqrt(pixels a block), 0.001-0.003 for 1-2 %
+  at the 16 or more pixels a block holds (:data:`MOTION_PIXELS`); a sun moving 0.2 degrees, or
   the camera turning 1 degree, gives 0.01 or more.
 * **Following.** While following, each frame runs one Lloyd step of ``accurate`` warm-started from the current
   lights, and each light moves towards its step with an acceleration limit (:data:`ACCELERATION` degrees a frame
@@ -56,8 +57,10 @@ SETTLE_FRAMES = 5
 #: Degrees: the soft band of the power cells (narrow: the lights follow the sources, so a source stays in its
 #: light's cell; a wide band spreads a sun over its neighbours and costs accuracy).
 STEADY_WIDTH = 2.0
-#: Coarse blocks of the motion test, in latitude x longitude of the block centres.
+#: Coarse blocks of the motion test, in latitude x longitude of the block centres (at most), and the fewest
+#: pixels a coarse block holds on average (a small frame gets fewer blocks).
 MOTION_GRID = (32, 64)
+MOTION_PIXELS = 16
 
 
 def moved_share(anchor, current) -> float:
@@ -122,7 +125,11 @@ class SteadyLights:
         key = (envmap.projection, envmap.shape, envmap.rotation.tobytes())
         if self._geometry is None or self._geometry.key != key:
             u, v = direction_to_latlong(centre)
-            rows, cols = MOTION_GRID
+            # at least MOTION_PIXELS pixels a coarse block: the moved share of camera noise alone is about
+            # 0.56 sigma / sqrt(pixels a block) (half the mean |difference| of two noisy blocks), so that 1 % to
+            # 3 % of noise a pixel stays under MOVED
+            rows = int(np.clip(np.sqrt(len(lit) / MOTION_PIXELS / 2.0), 2, MOTION_GRID[0]))
+            cols = 2 * rows
             cell = np.minimum((v * rows).astype(np.int64), rows - 1) * cols + np.minimum((u * cols).astype(np.int64),
                                                                                        cols - 1)
             _, coarse = np.unique(cell, return_inverse=True)
@@ -145,8 +152,12 @@ class SteadyLights:
         d = self.directions
         angle = np.arccos(np.clip(np.sum(target * d, axis=1), -1.0, 1.0))
         limit = np.minimum(self._velocity + self.acceleration, self.speed)
-        t = np.where(angle > limit, limit / np.where(angle > 0, angle, 1.0), 1.0)
-        new = d + (target - d) * t[:, None]
+        step = np.minimum(angle, limit)                  # along the great circle towards the step's target
+        perp = target - np.sum(target * d, axis=1, keepdims=True) * d
+        norm = np.linalg.norm(perp, axis=1, keepdims=True)
+        perp = np.where(norm > 0, perp / np.where(norm > 0, norm, 1.0), 0.0)
+        new = np.where((norm > 0) & (step[:, None] < angle[:, None]),
+                       np.cos(step)[:, None] * d + np.sin(step)[:, None] * perp, target)
         new /= np.linalg.norm(new, axis=1, keepdims=True)
         self._velocity = np.arccos(np.clip(np.sum(new * d, axis=1), -1.0, 1.0))
         self.directions = new
