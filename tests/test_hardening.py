@@ -242,7 +242,7 @@ BAD_IN_PROCESS = [
      "expected WIDTHxHEIGHT in pixels"),
     (["bench", "render", "m.exr", "--renderer", "gl", "--gl-counts", "0:5000"], "strong >= 1, weak >= 0"),
     (["bench", "render", "m.exr", "--renderer", "gl", "--gl-cuts", "72,-1"], "non-negative strong counts"),
-    (["video", "m.exr", "-n", "8", "--keys", "8", "-o", "x.jsonl"], "--keys 8: must be an integer from 0 to 7"),
+    (["video", "m.exr", "-n", "8", "--method", "stable", "--keys", "8", "-o", "x.jsonl"], "--keys 8: must be an integer from 0 to 7"),
 ]
 
 

@@ -141,10 +141,11 @@ def test_cli_video_stable_with_keys(tmp_path, capsys):
     assert code == 2 and "--keys does not apply" in capsys.readouterr().err
 
 
-def test_the_default_stream_is_stable_lights_without_a_filter():
-    from envlights.temporal import DEFAULT_METHOD, default_filter
+def test_stable_lights_stream_without_a_filter():
+    from envlights.temporal import default_filter
 
-    stream = LightStream(8)
-    assert stream.method == DEFAULT_METHOD == "stable" and stream.filter.name == default_filter("stable") == "none"
+    stream = LightStream(8, "stable")          # the default is steady lights (tests/test_steady.py)
+    assert stream.method == "stable" and stream.filter.name == default_filter("stable") == "none"
     assert stream.power == "method" and stream.delay == 0
+    assert LightStream(8).power == "method" and LightStream(8).delay == 0
     assert LightStream(8, "progressive").filter.name == "one-euro"

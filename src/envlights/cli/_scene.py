@@ -84,7 +84,7 @@ def _finite(text: str) -> float:
         v = float(text)
     except ValueError:
         v = float("nan")
-    if not np.isfinite(v):
+    if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"expected a finite number of stops, got '{text}'")
     return v
 
@@ -98,8 +98,8 @@ def picture_exposure(args, env, lights=None) -> float:
         return float(args.exposure)
     if env is not None:
         return default_exposure(env)
-    y = float(lights.luminance.sum()) / (4.0 * np.pi) if lights is not None and len(lights) else 0.0
-    return float(np.log2(MID_GREY / y)) if y > 0 else 0.0
+    y = float(lights.luminance.sum()) / (4.0 * math.pi) if lights is not None and len(lights) else 0.0
+    return math.log2(MID_GREY / y) if y > 0 else 0.0
 
 
 def load_env(args):
@@ -272,7 +272,7 @@ def lights_frames(args, env=None) -> list:
     return [(generate_lights(env, args.n, method=args.method or "accurate"), args.strong)]
 
 
-def png_pixels(rgb, ev: float) -> np.ndarray:
+def png_pixels(rgb, ev: float):
     """8-bit sRGB pixels of linear radiance at exposure ``ev`` (stops): ``2**ev``, ACES filmic, sRGB."""
     from ..colour import to_uint8, tonemap
 

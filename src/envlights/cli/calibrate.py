@@ -120,7 +120,7 @@ def cmd_calibrate(args) -> int:
 
 def _dual(args, rgb) -> int:
     """``--projection dual-fisheye``: both circles and the back lens's rotation (envlights.video.calibrate_dual)."""
-    from ..video import calibrate_dual
+    from ..video import calibrate_dual, save_calibration
 
     if args.scale is not None and not args.scale > 0:
         raise EnvlightsError(f"--scale must be positive, got {args.scale}")

@@ -11,8 +11,7 @@ import argparse
 import sys
 
 from ..errors import EnvlightsError
-from ..temporal import FILTERS, STREAM_METHODS
-from ..video import ON_ERROR, PRIMARIES, TRANSFERS
+from ._names import FILTERS, ON_ERROR, PRIMARIES, STREAM_METHODS, TRANSFERS
 from ._common import EPILOG, _positive_float, _positive_int, _size, add_map_arguments, source_files
 
 

@@ -86,7 +86,7 @@ def _method_options(args) -> dict:
 def _source(args):
     from ..video import open_source
 
-    if args.rig is not None:
+    if getattr(args, "rig", None) is not None:       # serve shares this and has no --rig
         from ..video import RigSource
 
         return RigSource(args.rig, fill=args.fill, on_error=args.on_error, fps=args.fps)
