@@ -11,6 +11,7 @@ that is the irradiance it gives a surface facing it (map pixel units x sr).
 - :func:`strong_weak` -- shadow-mapped strong lights for the concentrated lighting, many weak ones for the rest;
 - :func:`cluster_lights` -- lights closer than a radius merged (a sun's many samples into one).
 """
+from ._fit import fit_powers, fitting_normals
 from ._accurate import accurate
 from ._assign import nearest
 from ._cluster import cluster_lights
@@ -23,7 +24,7 @@ from ._progressive import COLOURS, progressive
 from ._split import split_map, split_threshold, strong_lights, strong_weak
 from ._voronoi import lloyd_points, voronoi_cells
 
-__all__ = ["LightSet", "FORMAT", "METHODS", "generate_lights", "progressive", "accurate", "COLOURS",
+__all__ = ["fit_powers", "fitting_normals", "LightSet", "FORMAT", "METHODS", "generate_lights", "progressive", "accurate", "COLOURS",
            "balance_colour", "voronoi_cells", "lloyd_points", "nearest", "CutSet", "angular_cuts", "cut_geometry",
            "lut_lookup", "load_cuts", "cluster_lights", "strong_weak", "strong_lights", "split_map",
            "split_threshold"]

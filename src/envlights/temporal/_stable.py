@@ -55,8 +55,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import EnvlightsError
-from ..lights import LightSet, accurate
-from ..lights._fit import fit_powers, fitting_normals
+from ..lights import LightSet, accurate, fit_powers, fitting_normals
 from ..colour import LUMINANCE
 from ..lights._split import SPREAD_DEG, split_map, split_threshold
 from ._powers import block_energies, scaled_to, soft_cell_powers

@@ -41,8 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..colour import LUMINANCE
-from ..lights import LightSet, accurate
-from ..lights._fit import fit_powers, fitting_normals
+from ..lights import LightSet, accurate, fit_powers, fitting_normals
 from ..sphere import direction_to_latlong
 from ._powers import block_energies, block_geometry, scaled_to, soft_cell_powers
 
