@@ -65,7 +65,7 @@ def checksum(spec: str, kind: str) -> str:
     if spec.startswith("synthetic:"):
         return "spec:" + hashlib.sha256(spec.encode()).hexdigest()
     if kind == "video" and not Path(spec).is_file():
-        from ..video._folder import list_frames
+        from ..video import list_frames
 
         h = hashlib.sha256()
         for p in list_frames(spec):

@@ -33,12 +33,15 @@ from ._quality import (BASELINE_OF, IID_SEEDS, QUALITY_METHODS, baseline_ratios,
 from ._lasting import format_lasting, lasting_bench, lasting_floors, lasting_table
 from ._serve import format_serve, serve_bench
 from ._speed import format_speed, speed
-from ._video import video_bench
+from ._video import SEQUENCES as VIDEO_SEQUENCES, video_bench
+from ._video import format_floors as format_video_floors, format_speed as format_video_speed
+from ._video import format_table as format_video_table
 
 __all__ = ["lasting_bench", "lasting_table", "lasting_floors", "format_lasting", "serve_bench", "format_serve", "speed", "format_speed", "quality", "format_quality", "format_targets", "format_ratios", "baseline_ratios",
            "parse_method", "BASELINE_OF", "QUALITY_METHODS", "IID_SEEDS", "plot_quality", "default_maps", "machine",
            "resized", "motion", "format_motion", "changes", "light_moves", "MOTION_METHODS", "CORRESPONDENCE",
-           "big_maps", "big_map", "format_big", "BIG_CASES", "video_bench",
+           "big_maps", "big_map", "format_big", "BIG_CASES", "video_bench", "VIDEO_SEQUENCES", "format_video_floors", "format_video_speed",
+           "format_video_table",
            "lights_quality", "lights_speed", "format_lights", "format_accurate_vs_variance_min", "accurate_steps",
            "format_accurate_steps", "batch_throughput", "format_batch", "make_maps", "gl_speed", "gl_accuracy",
            "gl_baseline", "format_gl_speed", "format_gl_accuracy", "gl_floors", "load_average", "gl_cuts_speed",

@@ -14,7 +14,7 @@ import os
 import sys
 
 from ..errors import EnvlightsError, EnvlightsWarning
-from ..io._signals import closing, install_handlers, is_program, remove_temporaries, restore_handlers
+from ..io import closing, install_handlers, is_program, remove_temporaries, restore_handlers
 from . import batch, bench, calibrate, cuts, export, render, sample, serve, video, view
 from ._common import EPILOG
 from ._progress import BarSafeStream, Steps, add_output_options, quiet, verbosity

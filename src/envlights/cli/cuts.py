@@ -37,7 +37,7 @@ def cmd_cuts(args) -> int:
     import numpy as np
 
     from ..lights import angular_cuts
-    from ..lights._cuts import check_cut_options
+    from ..lights import check_cut_options
 
     for path in (args.output, args.json):
         if path is not None and Path(path).suffix.lower() not in (".npz", ".json"):

@@ -50,7 +50,7 @@ def add_parser(sub) -> None:
 def cmd_sample(args) -> int:
     from ..io import OutputPlan
     from ..lights import LightSet, cluster_lights, generate_lights, strong_weak
-    from ..lights._cluster import check_radius
+    from ..lights import check_radius
     from ..render import PLOT_SUFFIXES, plot_lights
 
     if args.plot:

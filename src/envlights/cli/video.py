@@ -143,7 +143,7 @@ def cmd_video(args) -> int:
     check_writable(args.preview, inputs)
     check_exports(args)
     if args.preview is not None:
-        from ..video._preview import pick_codec
+        from ..video import pick_codec
 
         pick_codec(args.preview)                      # an unknown suffix is refused before any work
     src_path = Path(args.source)

@@ -55,9 +55,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import EnvlightsError
-from ..lights import LightSet, accurate, fit_powers, fitting_normals
 from ..colour import LUMINANCE
-from ..lights._split import SPREAD_DEG, split_map, split_threshold
+from ..lights import SPREAD_DEG, LightSet, accurate, fit_powers, fitting_normals, split_map, split_threshold
 from ._powers import block_energies, scaled_to, soft_cell_powers
 
 #: Key lights of a stable stream by default (none: every light fixed; see the module doc for what keys cost).

@@ -20,9 +20,9 @@ from ._changes import CHANGE_SCENES, ChangeSource
 from ._dualcal import DualCalibration, calibrate_dual, find_circles
 from ._common import ON_ERROR, FrameMaker, natural_key
 from ._file import VideoSource
-from ._folder import FolderSource
+from ._folder import FolderSource, list_frames
 from ._open import open_source
-from ._preview import PreviewWriter
+from ._preview import PreviewWriter, pick_codec
 from ._rig import FILLS, RigSource, brightness_offset, load_rig
 from ._source import Frame, FrameSource
 from ._synthetic import SCENES, SyntheticSource
@@ -30,7 +30,7 @@ from ._synthetic_spec import parse_synthetic
 from ._transfer import PRIMARIES, TRANSFERS, to_linear, ycbcr_to_rgb
 
 
-__all__ = ["Frame", "FrameSource", "open_source", "FolderSource", "VideoSource", "CameraSource", "SyntheticSource",
+__all__ = ["list_frames", "pick_codec", "Frame", "FrameSource", "open_source", "FolderSource", "VideoSource", "CameraSource", "SyntheticSource",
            "SCENES", "parse_synthetic", "ChangeSource", "CHANGE_SCENES", "PreviewWriter", "FrameMaker", "ON_ERROR", "natural_key", "Calibration",
            "FIELDS", "load_calibration", "save_calibration", "parse_calibration", "check_response",
            "find_image_circle", "calibrate_response", "merge_exposures", "scale_from_luminance", "TRANSFERS",
