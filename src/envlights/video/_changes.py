@@ -38,7 +38,7 @@ from ..errors import EnvlightsError
 from ..maps import EnvMap, make_projection
 from ..sphere import direction_to_latlong, normalize, rotation_matrix
 from ._source import Frame, FrameSource
-from ._synthetic import LIGHT_COLOUR, _load_latlong, _lobe_amplitude, _pad, _prefilter, _shipped
+from ._synthetic import LIGHT_COLOUR, _load_latlong, _lobe_amplitude, _pad, _prefilter, _shipped, camera_noise
 
 #: The scenes of :class:`ChangeSource` and their default frame counts.
 CHANGE_SCENES = {"sun-crossing": 600, "hand-held": 300, "person": 200, "lamp-switch": 400, "pan": 600}
@@ -225,11 +225,7 @@ class ChangeSource(FrameSource):
             rgb *= self._person(off)[..., None]
         rgb *= self._inside[..., None]
         if rng is not None and self.noise:
-            n = rng.standard_normal(rgb.shape, dtype=np.float32)
-            n *= np.float32(self.noise)
-            n += np.float32(1.0)
-            np.maximum(n, np.float32(0.0), out=n)
-            rgb *= n
+            rgb = camera_noise(rgb, rng, self.noise)
         return np.ascontiguousarray(rgb, dtype=np.float32)
 
     def __iter__(self):

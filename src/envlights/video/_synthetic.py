@@ -89,6 +89,16 @@ def _prefilter(latlong: np.ndarray, sigma: float) -> np.ndarray:
     return np.ascontiguousarray(cv2.GaussianBlur(wide, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)[:, pad:-pad])
 
 
+def camera_noise(rgb: np.ndarray, rng, noise: float, gain=np.float32(1.0)) -> np.ndarray:
+    """``rgb`` times ``gain (1 + noise N(0, 1))`` per pixel and channel, the factor clamped at 0 (float32)."""
+    n = rng.standard_normal(rgb.shape, dtype=np.float32)
+    n *= np.float32(noise)
+    n += np.float32(1.0)
+    np.maximum(n, np.float32(0.0), out=n)
+    n *= gain
+    return rgb * n
+
+
 def _lobe_amplitude(sigma: float) -> float:
     """Radiance peak of the lobe ``exp((cos a - 1) / sigma^2)`` that integrates to 1 over the sphere."""
     s2 = sigma * sigma
@@ -343,12 +353,7 @@ class SyntheticSource(FrameSource):
         if rng is not None and (self.noise or self.jitter):
             gain = np.float32(np.exp(self.jitter * rng.standard_normal())) if self.jitter else np.float32(1.0)
             if self.noise:
-                n = rng.standard_normal(rgb.shape, dtype=np.float32)
-                n *= np.float32(self.noise)
-                n += np.float32(1.0)
-                np.maximum(n, np.float32(0.0), out=n)
-                n *= gain
-                rgb = rgb * n
+                rgb = camera_noise(rgb, rng, self.noise, gain)
             else:
                 rgb = rgb * gain
         if self._template is not None and rgb is self._template[0]:
