@@ -78,6 +78,20 @@ def shadow_probes(count: int = PROBES, cap_degrees=(10.0, 40.0), tilt_degrees: f
     return ShadowProbes(n, normalize(c), np.cos(alpha))
 
 
+def lit_pixels(envmap):
+    """The lit pixels of a map: their indices (in ``envmap.shape`` order), directions ``(M, 3)`` and solid angles."""
+    sa = envmap.solid_angles.ravel()
+    lit = np.flatnonzero(sa > 0)
+    return lit, envmap.directions.reshape(-1, 3)[lit], sa[lit]
+
+
+def cosine_weights(normals, directions, solid_angles) -> np.ndarray:
+    """``max(0, n . w_p) omega_p`` for normals ``(m, 3)`` and pixels ``(M, 3)``: ``(m, M)`` float32, the matrix that
+    makes the point rule of the irradiance ``E(n) = sum_p L_p omega_p max(0, n . w_p)``."""
+    w = np.maximum(np.asarray(normals, np.float32) @ np.asarray(directions, np.float32).T, 0.0)
+    return w * np.asarray(solid_angles, np.float32)
+
+
 @dataclass
 class VideoTruth:
     """What the frames of a video give, frame by frame: exact probe irradiance ``probe_E (T, P)`` and exact
@@ -93,11 +107,9 @@ class VideoTruth:
     def _matrix(self, envmap):
         key = (envmap.projection, envmap.shape, envmap.rotation.tobytes())
         if key not in self._cache:
-            sa = envmap.solid_angles.ravel()
-            lit = np.flatnonzero(sa > 0)
-            d = envmap.directions.reshape(-1, 3)[lit]
-            wp = self.probes.weights(d, sa[lit])
-            wn = np.maximum(self.normals.astype(np.float32) @ d.T.astype(np.float32), 0.0) * sa[lit].astype(np.float32)
+            lit, d, sa = lit_pixels(envmap)
+            wp = self.probes.weights(d, sa)
+            wn = cosine_weights(self.normals, d, sa)
             self._cache.clear()                      # one geometry at a time: constant memory
             self._cache[key] = (lit, np.concatenate([wp, wn], axis=0))
         return self._cache[key]

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..colour import LUMINANCE
 from ..sphere import fibonacci_sphere, normalize
+from ._flicker import cosine_weights, lit_pixels
 from ._scores import relative_rms
 
 #: Normals of the error, axes of the cut, the cut's cosine and half-ramp, what counts as energetic, and a jump.
@@ -78,14 +79,12 @@ class LastingTruth:
     def _matrix(self, envmap):
         key = (envmap.projection, envmap.shape, envmap.rotation.tobytes())
         if key not in self._cache:
-            sa = envmap.solid_angles.ravel()
-            lit = np.flatnonzero(sa > 0)
-            d = envmap.directions.reshape(-1, 3)[lit]
-            wn = np.maximum(self.normals.astype(np.float32) @ d.T.astype(np.float32), 0.0) * sa[lit].astype(np.float32)
+            lit, d, sa = lit_pixels(envmap)
+            wn = cosine_weights(self.normals, d, sa)
             wv = soft_cut(self.axes, d)
             blocks = _blocks(envmap.shape, lit)
             self._cache.clear()                          # one geometry at a time: constant memory
-            self._cache[key] = (lit, np.concatenate([wn, wv], axis=0), sa[lit], d, blocks)
+            self._cache[key] = (lit, np.concatenate([wn, wv], axis=0), sa, d, blocks)
         return self._cache[key]
 
     def add(self, frame) -> None:
