@@ -104,3 +104,22 @@ def test_steady_lights_options_and_first_frame():
     video = list(ChangeSource("hand-held", frames=3, width=32))
     first = SteadyLights(8)(video[0].envmap)
     assert len(first) == 8 and first.method == "steady" and first.extra == {"following": False}
+
+
+def test_bench_lasting_rows_floors_and_bad_parts(capsys):
+    """The bench's lasting part on two short sequences: every row scored, the floors judged from the rows (a
+    floor PASSes exactly when its inequality holds), and a bad --parts value is one line, status 2."""
+    from envlights.bench import lasting_floors, lasting_table
+    from envlights.cli import main
+
+    table = lasting_table(8, None, scenes=["person", "pan"], projections=["latlong"], frames=12, progress=False)
+    assert set(table) == {"person, latlong", "pan, latlong"}
+    for res in table.values():
+        assert set(res["rows"]) == {"steady (default)", "stable", "accurate, warm-started"}
+        assert all(r["frames"] == 12 for r in res["rows"].values())
+    floors = lasting_floors(table)
+    assert len(floors) == 4 + 3                                  # person has the still-source floor too
+    d, a = table["pan, latlong"]["rows"]["steady (default)"], table["pan, latlong"]["rows"]["accurate, warm-started"]
+    assert floors[4]["ok"] == (d["error"] <= 1.5 * a["error"])
+    assert main(["bench", "video", "--parts", "nope"]) == 2
+    assert capsys.readouterr().err.strip() == "envlights: error: --parts nope: expected classic, lasting or both"
