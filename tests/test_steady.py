@@ -123,3 +123,30 @@ def test_bench_lasting_rows_floors_and_bad_parts(capsys):
     assert floors[4]["ok"] == (d["error"] <= 1.5 * a["error"])
     assert main(["bench", "video", "--parts", "nope"]) == 2
     assert capsys.readouterr().err.strip() == "envlights: error: --parts nope: expected classic, lasting or both"
+
+
+def test_lights_that_are_the_pixels_have_no_excess_flicker_and_no_error():
+    """The excess flicker compares the lights' luminance share beyond each cut with the *pixels'* share (weights
+    Y_p omega_p): a light set that is the frame's pixels themselves (one light a pixel, rgb = L_p omega_p) has
+    V = V* and E = E* on every frame, so its excess flicker and its error are 0 up to float32 rounding (a share's
+    error is then ~1e-7, far below the 1e-2 a noisy frame's share changes by)."""
+    from envlights import LightSet
+    from envlights.colour import LUMINANCE
+    from envlights.metrics import soft_cut
+    from envlights.metrics._flicker import lit_pixels
+
+    video = list(ChangeSource("sun-crossing", frames=4, arc=20.0, power=4.0, width=32, noise=0.05))
+    sets = []
+    for f in video:
+        lit, d, sa = lit_pixels(f.envmap)
+        rgb = f.envmap.rgb.reshape(-1, 3)[lit].astype(np.float64) * sa[:, None]
+        s = LightSet(d, rgb, sa, f.envmap.total_rgb)
+        s.frame = f.index
+        sets.append(s)
+    truth = lasting_truth(video)
+    for s, v_star in zip(sets, truth.V):
+        y = s.rgb @ LUMINANCE
+        v = soft_cut(truth.axes, s.directions).astype(np.float64) @ (y / y.sum())
+        assert np.abs(v - v_star).max() < 1e-5 and 0.1 < v.mean() < 0.6          # a cap of cosine 0.3: 0.35
+    scores = lasting_scores(sets, truth)
+    assert scores["excess_flicker"] < 1e-6 and scores["error"] < 1e-5, scores

@@ -81,7 +81,7 @@ class LastingTruth:
         if key not in self._cache:
             lit, d, sa = lit_pixels(envmap)
             wn = cosine_weights(self.normals, d, sa)
-            wv = soft_cut(self.axes, d)
+            wv = soft_cut(self.axes, d) * np.asarray(sa, np.float32)      # weights Y_p omega_p
             blocks = _blocks(envmap.shape, lit)
             self._cache.clear()                          # one geometry at a time: constant memory
             self._cache[key] = (lit, np.concatenate([wn, wv], axis=0), sa, d, blocks)
