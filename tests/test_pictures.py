@@ -197,8 +197,8 @@ def test_soft_weak_shadows_have_no_cell_borders_on_the_ground():
     """72 strong + 5000 weak lights of the shipped city map against Mitsuba's render of the map (96 x 54): with each
     weak light borrowing its nearest strong light's hard shadow ('nearest') the ground shows edges Mitsuba's render
     lacks (the strong lights' cell borders) and the error is 4 x that of 216 shadowed lights; with 'soft' there is
-    no such edge and the error is within a fifth of the 216 shadowed lights' (bench: at most it on sunrise, 0.3 %
-    above it here)."""
+    no such edge and the error is at most the 216 shadowed lights' (0.3 % above it while the strong lights' own
+    shadows were hard; with the penumbra of their solid angle 0.8 % below it, bench at 128 spp)."""
     require_gl()
     try:
         import mitsuba  # noqa: F401
@@ -216,7 +216,69 @@ def test_soft_weak_shadows_have_no_cell_borders_on_the_ground():
     assert nearest["ground_edges"] > 0                  # the measure sees the borders
     assert soft["ground_edges"] == 0
     assert nearest["error"] > 2 * shadowed["error"]
-    assert soft["error"] <= 1.2 * shadowed["error"], (soft["error"], shadowed["error"])
+    assert soft["error"] <= shadowed["error"], (soft["error"], shadowed["error"])
+
+
+def _disk_visibility(points, d, radius, samples=576):
+    """Analytic visibility of a uniform disk light (the directions within ``radius`` rad of ``d``) past the
+    'spheres' from ``points`` (..., 3): the share of ``samples`` directions of the cap, each the centre of an equal
+    solid angle (golden-angle spiral), whose ray misses every sphere."""
+    from envlights.render._mitsuba import SPHERES
+
+    t = np.cross(d, [0.0, 0.0, 1.0])
+    t /= np.linalg.norm(t)
+    b = np.cross(d, t)
+    k = np.arange(samples)
+    cos_r = 1.0 - (k + 0.5) / samples * (1.0 - np.cos(radius))
+    phi = k * np.pi * (3.0 - np.sqrt(5.0))
+    sin_r = np.sqrt(1.0 - cos_r ** 2)
+    dirs = cos_r[:, None] * d + sin_r[:, None] * (np.cos(phi)[:, None] * t + np.sin(phi)[:, None] * b)
+    vis = np.zeros(points.shape[:-1])
+    for s in dirs:
+        free = np.ones(points.shape[:-1], bool)
+        for c, r in SPHERES:
+            v = np.asarray(c) - points
+            along = np.maximum(v @ s, 0.0)
+            free &= np.linalg.norm(v - along[..., None] * s, axis=-1) >= r
+        vis += free
+    return vis / samples
+
+
+@pytest.mark.parametrize("radius_deg", [4.0, 8.0])
+def test_soft_shadows_give_a_strong_light_the_penumbra_of_its_solid_angle(radius_deg):
+    """With soft weak shadows a strong light's own shadow is that of the disk of its solid angle (a sun's penumbra,
+    widening with the distance from the occluder; its lack left 390 ground pixels at 640 x 360 with an edge
+    Mitsuba's render lacks). One light of solid angle 2 pi (1 - cos r) over the spheres: on the floor's penumbra
+    (the disk light's analytic visibility in (0.05, 0.95)) the rendered visibility is at least twice as close to
+    the disk's as the hard shadow-mapped one ('nearest', the same light as a point)."""
+    gl = require_gl()
+    import cv2
+
+    from envlights import LightSet
+    from gl_helpers import ALBEDO, SPHERES_CAM, camera_rays, grey_map
+
+    d = np.array([0.5, 0.6, 0.35]) / np.linalg.norm([0.5, 0.6, 0.35])
+    r = np.radians(radius_deg)
+    # the strong light and a powerless weak one (soft shadows are the weak lights' option)
+    lights = LightSet(np.vstack([d, d]), np.array([[2.0, 2.0, 2.0], [0.0, 0.0, 0.0]]),
+                      np.array([2 * np.pi * (1 - np.cos(r)), 0.0]))
+    cam = SPHERES_CAM
+    o = np.asarray(cam.origin, float)
+    rays = camera_rays(cam)
+    p = o + (-o[1] / np.where(rays[..., 1] < 0, rays[..., 1], -1))[..., None] * rays
+    true = _disk_visibility(p, d, r)
+    err = {}
+    for mode in ("soft", "nearest"):
+        ren = gl.Renderer(gl.builtin_scene("spheres"), cam, weak_shadows=mode, shadow_size=256)
+        ren.set_envmap(grey_map())
+        ren.set_lights(lights, strong=1)
+        vis = ren.render()[..., 1] / (ALBEDO / np.pi * 2.0 * d[1])     # the plane's unshadowed radiance
+        plane = cv2.erode((ren.ids == 1).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        ren.release()
+        penumbra = plane & (rays[..., 1] < 0) & (true > 0.05) & (true < 0.95)
+        assert penumbra.sum() > 20
+        err[mode] = float(np.abs(vis - true)[penumbra].mean())
+    assert err["soft"] < 0.5 * err["nearest"], err
 
 
 # ------------------------------------------------------------------------------------------------ silhouettes

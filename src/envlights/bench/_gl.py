@@ -326,13 +326,24 @@ def ground_edges(image, reference, ground, step: float = EDGE_STEP) -> int:
     return int(np.count_nonzero(ground & (g > r_max + step * scale)))
 
 
+def ground_mask(floor) -> np.ndarray:
+    """The floor pixels :func:`ground_edges` judges: those whose 5 x 5 neighbourhood is floor and inside the frame
+    (two pixels from any object and from the frame's edge: the 1 px Gaussian and the central differences read
+    the pixels around, which at a silhouette belong to the object and at the frame's edge are not there -- the
+    blur mirrors them, the differences turn one-sided and the reference's 3 x 3 maximum has fewer pixels)."""
+    import cv2
+
+    return cv2.erode(np.asarray(floor, np.uint8), np.ones((5, 5), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                     borderValue=0).astype(bool)
+
+
 def gl_weak_shadows(envmap, camera: Camera | None = None, strong: int = 72, weak: int = 5000, shadowed: int = 216,
                     spp: int = 256, supersample: int = 2, shadow_size: int = 256, reference=None,
                     soft_groups: int = 128) -> dict:
     """The weak lights' shadows on the ground against Mitsuba's render of the map ('spheres' scene): ``shadowed``
     lights all with shadow maps, and ``strong`` + ``weak`` lights (:func:`envlights.lights.strong_weak`) with
     ``weak_shadows`` 'nearest' and 'soft'. Per render: the relative RMS error over the geometry pixels and the
-    count of :func:`ground_edges` (floor pixels, two pixels away from any sphere). Returns ``{"rows": [...],
+    count of :func:`ground_edges` (floor pixels of :func:`ground_mask`). Returns ``{"rows": [...],
     "reference": image, "images": {label: image}}``."""
     import cv2
 
@@ -354,8 +365,7 @@ def gl_weak_shadows(envmap, camera: Camera | None = None, strong: int = 72, weak
         img = r.render()
         seconds = time.perf_counter() - t
         if ground is None:
-            floor = r.coverage([0]) == 1.0
-            ground = cv2.erode(floor.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+            ground = ground_mask(r.coverage([0]) == 1.0)
         rows.append({"case": label, "shadow_maps": len(r._strong_dirs), "error": image_error(img, ref, mask),
                      "ground_edges": ground_edges(img, ref, ground), "seconds": seconds})
         images[label] = img

@@ -51,6 +51,19 @@ def split_lights(lightset, strong: int | None = None):
     return np.arange(n), np.arange(0)
 
 
+def own_radius(lightset, index) -> np.ndarray:
+    """Angular radius (rad) of the disk each light ``index`` stands for: the spherical cap of its solid angle
+    (:attr:`LightSet.solid_angle`, the part of the map the light was made from), ``arccos(1 - omega / 2 pi)``;
+    0 (a point light, a hard shadow) where the set has no solid angles. With ``weak_shadows='soft'`` a strong
+    light's own shadow is that of this disk (PCSS, as its cluster's)."""
+    omega = getattr(lightset, "solid_angle", None)
+    index = np.asarray(index, np.int64)
+    if omega is None:
+        return np.zeros(len(index))
+    omega = np.clip(np.nan_to_num(np.asarray(omega, np.float64).reshape(-1)[index]), 0.0, 2.0 * np.pi)
+    return np.arccos(1.0 - omega / (2.0 * np.pi))
+
+
 def _view_proj(cam: Camera, near: float, far: float) -> np.ndarray:
     right, up, forward = cam.basis()
     origin = np.asarray(cam.origin, np.float64)

@@ -35,7 +35,7 @@ from .._camera import Camera, _camera
 from ._context import is_software, shared_context
 from ._background import MAX_LEVELS, pole_values, pyramid, stacked
 from ._cutpass import CutLights
-from ._frame import FrameTimes, _view_proj, split_lights
+from ._frame import FrameTimes, _view_proj, own_radius, split_lights
 from ._scene import SceneObject, scene_bounds
 from ._shaders import (BASE_FS, CHUNK, GBUFFER_FS, GBUFFER_VS, GPU_CHUNK, LIGHTS_FS, LIGHTS_VS, MAX_STRONG,
                        QUAD_VS, chunk_culling, source)
@@ -70,7 +70,9 @@ class Renderer:
         'soft': the weak lights are grouped (:func:`._weak.shadow_groups`, ``soft_groups`` groups) and each group
         gets a shadow map of its own (no light of its own: rgb 0); every weak light shares the shadow of its
         nearest strong light or group, softened as an area light of the cluster's angular spread (PCSS, see
-        :data:`._shaders.SOFT_GLSL`) -- no hard borders of the clusters on the ground;
+        :data:`._shaders.SOFT_GLSL`) -- no hard borders of the clusters on the ground; each strong light's own
+        light casts the shadow of the disk of its solid angle (:attr:`LightSet.solid_angle`; a sun's penumbra,
+        wider with the distance from the occluder; hard where the set has no solid angles);
         'nearest' (default, the fast form): each weak light shares the shadow of its nearest strong light (its diffuse part;
         see :mod:`._weak`), and so does each cut light (:meth:`set_cuts`); 'none': weak and cut lights are
         unshadowed.
@@ -134,7 +136,8 @@ class Renderer:
         self._strong_dirs = np.zeros((0, 3))
         self._strong_rgb = np.zeros((0, 3))
         self._weak_lights = (np.zeros((0, 3)), np.zeros((0, 3)))
-        self._strong_all = (np.zeros((0, 3)), np.zeros((0, 3)))
+        self._strong_all = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+        self._strong_own = np.zeros(0)     # each shadow map's own light's disk radius (rad; soft shadows)
         self.ids = self.samples = None
         self.times_cuts = 0.0
         self.set_objects(objects)
@@ -236,7 +239,7 @@ class Renderer:
                                  f"(use --strong to make the rest weak)")
         # sorted by height, so that each pass's lights span a narrow band of elevations (see chunk_culling)
         s_idx = s_idx[np.argsort(-dirs[s_idx, 1], kind="stable")]
-        self._strong_all = (dirs[s_idx], rgb[s_idx])
+        self._strong_all = (dirs[s_idx], rgb[s_idx], own_radius(lightset, s_idx))
         self._weak_lights = (dirs[w_idx], rgb[w_idx])
         self._weak_dirty = True
 
@@ -268,9 +271,9 @@ class Renderer:
         ctx = self.ctx
         times = FrameTimes()
         t0 = time.perf_counter()
-        d, c = self._strong_all
+        d, c, own = self._strong_all
         if self._ground:            # below the horizon: hidden by the floor from everything above it (exact)
-            d, c = d[d[:, 1] > 0], c[d[:, 1] > 0]
+            d, c, own = d[d[:, 1] > 0], c[d[:, 1] > 0], own[d[:, 1] > 0]
         if self.weak_shadows == "soft":
             if self._weak_dirty:
                 wd, wc = self._weak_lights
@@ -280,9 +283,12 @@ class Renderer:
             if len(self._groups):   # shadow casters of the weak lights' groups, no light of their own
                 d = np.vstack([d, self._groups])
                 c = np.vstack([c, np.zeros((len(self._groups), 3))])
+                own = np.concatenate([own, np.zeros(len(self._groups))])
                 order = np.argsort(-d[:, 1], kind="stable")
-                d, c = d[order], c[order]
+                d, c, own = d[order], c[order], own[order]
         self._strong_dirs, self._strong_rgb = d, c
+        if not np.array_equal(own, self._strong_own):
+            self._strong_own, self._weak_dirty = own, True
         drawn = self.shadows.update(self._strong_dirs, self._strong_rgb,
                                     force=force_shadows or self._shadows_dirty)
         self._shadows_dirty = False
@@ -315,15 +321,19 @@ class Renderer:
         return out
 
     def _upload_soft(self) -> None:
-        """Each cluster's ``tan`` of its disk radius, one R32F texel per strong light (0 without weak lights)."""
-        tan = np.zeros(max(len(self._strong_dirs), 1), np.float32)
+        """One RG32F texel per shadow map: ``tan`` of its cluster's disk radius (0 without weak lights) and of its
+        own light's disk, the cap of the light's solid angle (:func:`._frame.own_radius`; a uniform disk's
+        penumbra, at most 60 degrees)."""
+        tan = np.zeros((max(len(self._strong_dirs), 1), 2), np.float32)
         if self.weak.cluster_count == len(self._strong_dirs):
-            tan[:len(self.weak.cluster_tan)] = self.weak.cluster_tan
+            tan[:len(self.weak.cluster_tan), 0] = self.weak.cluster_tan
+        if len(self._strong_own) == len(self._strong_dirs):
+            tan[:len(self._strong_own), 1] = np.tan(np.minimum(self._strong_own, np.radians(60.0)))
         if self.soft_texture is None or self.soft_texture.width != len(tan):
             if self.soft_texture is not None:
                 self.soft_texture.release()
             from moderngl import NEAREST
-            self.soft_texture = self.ctx.texture((len(tan), 1), 1, dtype="f4")
+            self.soft_texture = self.ctx.texture((len(tan), 1), 2, dtype="f4")
             self.soft_texture.filter = (NEAREST, NEAREST)
         self.soft_texture.write(tan.tobytes())
 

@@ -266,7 +266,8 @@ LIGHTS_FS = """
 layout(std140) uniform Chunk { vec4 L[5 * CHUNK]; };
 uniform sampler2DShadow atlas;
 uniform sampler2D atlas_depth;   // the same atlas, read without comparison (soft shadows' blocker search)
-uniform sampler2D soft_tan;      // (n, 1): tan of the angular radius of strong light k's cluster (0: hard)
+uniform sampler2D soft_tan;      // (n, 1) RG: tan of the disk radius of strong light k's cluster, of its own light
+                                 // (0: hard)
 uniform sampler2DArray clusters; // weak lights sharing strong light k's shadow: W_k(n), layer base + k
 uniform int base;                // index of the pass's first light
 uniform int n_total;             // strong lights in all (the last pass's padding has no cluster)
@@ -304,7 +305,8 @@ void main() {
 #endif
     vec3 diffuse = vec3(0.0);
     vec3 spec = vec3(0.0);
-    float c, vis, wvis, tan_theta, soft;
+    float c, vis, wvis, tan_theta;
+    vec2 soft;
     vec3 a;
 %(BODY)s
     vec3 radiance = mat.rgb * (1.0 / 3.14159265358979) * diffuse;
@@ -328,10 +330,14 @@ _LIGHT_BODY = """
     vis = (a.x == clamp(a.x, 0.0, 1.0) && a.y == clamp(a.y, 0.0, 1.0)) ? vis : 1.0;
     wvis = vis;
 #if CLUSTERS && SOFT
-    soft = texelFetch(soft_tan, ivec2(min(base + %(K)s, n_total - 1), 0), 0).r;
-    if (soft > 0.0)                  // the same for every pixel: no divergence
-        wvis = soft_visibility(vec2(L[%(B)d + 3].w, L[%(B)d + 4].w), a, soft, n, L[%(B)d].xyz, L[%(B)d + 1].xyz,
+    soft = texelFetch(soft_tan, ivec2(min(base + %(K)s, n_total - 1), 0), 0).rg;
+    if (soft.x > 0.0)                // the same for every pixel: no divergence
+        wvis = soft_visibility(vec2(L[%(B)d + 3].w, L[%(B)d + 4].w), a, soft.x, n, L[%(B)d].xyz, L[%(B)d + 1].xyz,
                                L[%(B)d + 3].xyz, (bias.x + bias.y * tan_theta) / tile_size);
+    // the light's own shadow: that of the disk it stands for (its solid angle), inside the map's footprint
+    if (soft.y > 0.0 && a.xy == clamp(a.xy, 0.0, 1.0))
+        vis = soft_visibility(vec2(L[%(B)d + 3].w, L[%(B)d + 4].w), a, soft.y, n, L[%(B)d].xyz, L[%(B)d + 1].xyz,
+                              L[%(B)d + 3].xyz, (bias.x + bias.y * tan_theta) / tile_size);
 #endif
 #if CLUSTERS
     if (base + %(K)s < n_total) diffuse += wvis * textureLod(clusters, vec3(cuv, float(base + %(K)s)), 0.0).rgb;
