@@ -145,3 +145,61 @@ def test_version_is_looked_up_when_asked(capsys):
 
     assert main(["--version"]) == 0
     assert capsys.readouterr().out == f"envlights {__version__}\n"
+
+
+#: What a help may load beyond a fresh interpreter that imported argparse: the signal handlers' modules (signal,
+#: threading, contextlib), math (the parsers' number checks), importlib (a command's module loaded by name),
+#: and what argparse's help text itself loads (gettext's locale, textwrap, errno). Not pathlib, json, shutil (with
+#: zlib, bz2, lzma), subprocess or the other commands' modules, which the parsers loaded before (115 modules
+#: against 77-82 now).
+_HELP_EXTRA = {"__future__", "_locale", "locale", "_weakrefset", "contextlib", "errno", "importlib",
+               "importlib._bootstrap", "importlib._bootstrap_external", "math", "signal", "textwrap", "threading"}
+
+_MODULES_PROBE = """
+import contextlib, io, sys
+from envlights.cli import main
+with contextlib.redirect_stdout(io.StringIO()):
+    status = main(sys.argv[1:])
+print(repr((status, sorted(sys.modules))))
+"""
+
+
+def _modules(code, *argv):
+    import ast
+
+    r = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, env=ENV, timeout=120)
+    assert r.returncode == 0, r.stderr
+    return ast.literal_eval(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("argv", [[]] + [c for c in _commands() if len(c) == 1] + [["bench", "render"]],
+                         ids=lambda a: " ".join(a) or "envlights")
+def test_a_help_loads_its_own_command_and_few_modules(argv):
+    """``envlights --help`` imports no command's module (the list comes from cli/_commands.py), ``envlights CMD
+    --help`` only CMD's (and export's argument helpers, which sample, video and batch share), and neither loads a
+    module beyond :data:`_HELP_EXTRA` that argparse alone does not."""
+    from envlights.cli._commands import MODULES
+
+    status, loaded = _modules(_MODULES_PROBE, *argv, "--help")
+    base = _modules("import argparse, sys\nprint(repr((0, sorted(sys.modules))))")[1]
+    assert status == 0
+    commands = {m.split(".")[2] for m in loaded if m.startswith("envlights.cli.") and not m.split(".")[2].startswith("_")}
+    own = {MODULES[argv[0]], "export"} if argv else set()
+    assert commands <= own, f"envlights {' '.join(argv)} --help loaded the modules of {sorted(commands - own)}"
+    extra = {m for m in loaded if not m.startswith("envlights")} - set(base)
+    assert extra <= _HELP_EXTRA, f"envlights {' '.join(argv)} --help loaded {sorted(extra - _HELP_EXTRA)}"
+
+
+def test_the_help_lines_are_the_commands_own():
+    """The top-level --help lists each command by the help line its own parser has (one text in _commands.py)."""
+    import argparse
+
+    from envlights.cli._commands import HELP
+
+    full = build_parser()
+    sub = next(a for a in full._actions if isinstance(a, argparse._SubParsersAction))
+    listed = {c.dest: c.help for c in sub._choices_actions}
+    assert listed == HELP
+    lazy = next(a for a in build_parser(["--help"])._actions if isinstance(a, argparse._SubParsersAction))
+    assert {c.dest: c.help for c in lazy._choices_actions} == HELP
+    assert list(lazy.choices) == list(sub.choices)

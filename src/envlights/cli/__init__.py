@@ -10,12 +10,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
+import importlib
 import os
 import sys
 
 from ..errors import EnvlightsError, EnvlightsWarning
 from ..io import closing, install_handlers, is_program, remove_temporaries, restore_handlers
-from . import batch, bench, calibrate, cuts, export, render, sample, serve, video, view
+from ._commands import HELP, MODULES, command_of
 from ._common import EPILOG
 from ._progress import BarSafeStream, Steps, add_output_options, quiet, verbosity
 
@@ -44,8 +45,28 @@ def _interrupted(exc: KeyboardInterrupt) -> int:
     return getattr(exc, "status", 130)
 
 
-#: The sub-command modules, in the order ``envlights --help`` lists them.
-COMMANDS = (sample, cuts, video, calibrate, export, batch, bench, render, view, serve)
+#: The sub-commands, in the order ``envlights --help`` lists them (each registered by ``envlights.cli.<module>``).
+COMMANDS = tuple(MODULES)
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """argparse's help layout at the terminal's width, found without ``shutil`` (argparse imports it, with zlib,
+    bz2 and lzma, for ``shutil.get_terminal_size``): ``$COLUMNS``, else the terminal of stdout, else 80 columns,
+    as ``shutil.get_terminal_size`` finds it."""
+
+    def __init__(self, prog, indent_increment=2, max_help_position=24, width=None):
+        if width is None:
+            try:
+                columns = int(os.environ.get("COLUMNS", 0))
+            except ValueError:
+                columns = 0
+            if columns <= 0:
+                try:
+                    columns = os.get_terminal_size(sys.__stdout__.fileno()).columns
+                except (AttributeError, ValueError, OSError):
+                    columns = 0
+            width = (columns or 80) - 2
+        super().__init__(prog, indent_increment, max_help_position, width)
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -56,6 +77,7 @@ class ArgumentParser(argparse.ArgumentParser):
     """
 
     def __init__(self, *a, **kw):
+        kw.setdefault("formatter_class", _HelpFormatter)
         super().__init__(*a, **kw)
         if self.add_help:
             add_output_options(self)
@@ -78,16 +100,29 @@ class _Version(argparse.Action):
         parser.exit()
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``envlights`` and all its sub-commands (imports none of the library's numerics)."""
+def build_parser(argv=None) -> argparse.ArgumentParser:
+    """The argument parser of ``envlights`` and its sub-commands (imports none of the library's numerics).
+
+    ``argv`` None: every command's full parser. Otherwise only the command ``argv`` names gets its full parser
+    (its module is imported); the others are their name and help line (``envlights --help`` lists them from
+    :data:`envlights.cli._commands.HELP`), so ``envlights CMD ...`` imports no other command's module.
+    """
     p = ArgumentParser(
         prog="envlights",
         description="Turn captured HDR lighting (environment maps) into directional light sources.",
         epilog=EPILOG)
     p.add_argument("--version", action=_Version)
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    for command in COMMANDS:
-        command.add_parser(sub)
+    wanted = None if argv is None else command_of(argv)
+    done = set()
+    for name, module in MODULES.items():
+        if name in done:
+            continue
+        if argv is None or module == MODULES.get(wanted):
+            importlib.import_module(f"{__name__}.{module}").add_parser(sub)
+            done.update(n for n, m in MODULES.items() if m == module)
+        else:
+            sub.add_parser(name, help=HELP[name])
     return p
 
 
@@ -96,9 +131,10 @@ def _run(argv) -> int:
 
     with warnings.catch_warnings():
         warnings.showwarning = _warning_to_stderr
-        parser = build_parser()
+        argv = list(sys.argv[1:] if argv is None else argv)
+        parser = build_parser(argv)
         args = parser.parse_args(argv)          # --help and bad options end here, before numpy is imported
-        args.argv = list(sys.argv[1:] if argv is None else argv)
+        args.argv = argv
         if args.command is None:
             parser.print_help()
             return 0

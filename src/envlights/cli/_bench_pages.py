@@ -7,7 +7,6 @@ the load average beside it (a loaded machine's wall time counts the waits for a 
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
 import time
 
@@ -68,6 +67,8 @@ def start_times(commands, repeat: int = 5, progress=None) -> list[dict]:
     counts the waits for a core), ``floor_s``, and ``ok`` / ``ok_cpu`` (best wall / CPU time within the floor).
     The environment is this process's (so ``PYTHONPATH`` picks the same envlights).
     """
+    import subprocess
+
     import resource
 
     rows = []

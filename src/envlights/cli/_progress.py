@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import threading
 import time
 
 #: How often the bar of a long step is redrawn (seconds), so that its elapsed time moves while the step runs.
@@ -84,6 +83,8 @@ class Steps:
     """
 
     def __init__(self, args, desc: str):
+        import threading
+
         self.desc, self.enabled, self.verbose = desc, progress_enabled(args), verbosity(args) > 0
         self.total, self.bar, self.current, self.started = None, None, None, None
         self._stop, self._ticker = threading.Event(), None
@@ -93,6 +94,8 @@ class Steps:
         self.total = len([n for n in names if n])
 
     def _open(self) -> None:
+        import threading
+
         from tqdm import tqdm
 
         self.bar = tqdm(total=self.total, desc=self.desc, unit="step", file=sys.stderr, dynamic_ncols=True,

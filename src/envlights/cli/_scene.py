@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
 from ..errors import EnvlightsError
 from ._common import _floats3, _positive_int, _size
@@ -103,6 +102,8 @@ def picture_exposure(args, env, lights=None) -> float:
 
 
 def load_env(args):
+    from pathlib import Path
+
     if args.env is None:
         if args.lights is None:
             raise EnvlightsError("--env MAP is needed (the lights are made from it), or --lights FILE")
@@ -207,6 +208,8 @@ def _split(args, env):
 
 def scene_cuts(args, env):
     """The :class:`~envlights.lights.CutSet` of ``--cuts`` (None without it); made or read once per command."""
+    from pathlib import Path
+
     spec = getattr(args, "cuts", None)
     if spec is None:
         return None
@@ -294,6 +297,8 @@ def write_png_pixels(path: str, pixels) -> None:
 def write_image(path: str, rgb, ev: float = 0.0) -> None:
     """Linear EXR, or PNG tone-mapped at exposure ``ev`` (stops, :func:`png_pixels`), through the atomic output
     path."""
+    from pathlib import Path
+
     if Path(path).suffix.lower() == ".exr":
         from ..io import write_exr
 

@@ -7,6 +7,7 @@ checksums and options are unchanged (OUTDIR/envlights-batch.json); a failing inp
 from __future__ import annotations
 
 from ..errors import EnvlightsError
+from ._commands import HELP
 from ._common import EPILOG, _positive_int
 from ._names import DEFAULT_CHUNK, FILTERS, METHODS
 from ._progress import progress_enabled
@@ -28,7 +29,7 @@ def _workers(text: str) -> int:
 def add_parser(sub) -> None:
     """Register ``batch`` on the sub-command parsers ``sub``."""
     b = sub.add_parser(
-        "batch", help="many maps and videos to light sets (and exports) on a Dask cluster",
+        "batch", help=HELP["batch"],
         description="Make N lights from every input -- HDR maps (.exr, .hdr, .pfm: NAME.json) and videos (a folder "
                     "or glob of frames, a video file, synthetic:NAME: NAME.jsonl) -- as tasks on a dask.distributed "
                     "cluster: a local one on 127.0.0.1 by default, or --scheduler. Outputs are written atomically; "

@@ -4,9 +4,9 @@ from __future__ import annotations
 import argparse
 import builtins
 import os
-from pathlib import Path
 
 from ..errors import EnvlightsError
+from ._commands import BENCHES, HELP
 from ._checks import bounded_int, check_light_count, check_map_options, method_list
 from ._common import (_ints, _positive_float, _positive_int, _size, add_map_arguments, load_map,
                       require_matplotlib)
@@ -16,20 +16,6 @@ from ._bench_pages import write_markdown
 from ._bench_streams import cmd_bench_cameras, cmd_bench_serve, cmd_bench_video
 from ._progress import frames_bar, progress_enabled, quiet
 
-#: Every benchmark and its one-line help (``envlights --help`` and ``envlights bench --help`` list them all).
-BENCHES = {
-    "speed": "time the sampling on one core and print a table",
-    "quality": "accuracy against the exact ground truth, per map and geometric mean",
-    "motion": "how far light k moves when the map changes a little (exposure, noise, turn)",
-    "render": "reference renders with Mitsuba 3 (needs envlights[reference]); --renderer gl: the real-time renderer",
-    "video": "light streams on synthetic video: flicker, error, delay, motion, speed, memory",
-    "batch": "batch throughput on 1 and 2 local Dask workers against plain processes (the ceiling), scheduler overhead",
-    "cameras": "360 dual fish-eye and fish-eye frames against their lat-long: irradiance, seam, rotation, sun on the "
-               "seam, rig, speed (issue 19's floors)",
-    "serve": "the page of 'envlights serve' in headless Chromium beside the native renderer: fps, latency, 8 pages",
-    "start": "start-up time of envlights --help and every CMD --help in a fresh process, wall and CPU (floor 0.3 s)",
-}
-
 #: The most timed runs --repeat takes (bench speed keeps a 256 x 128 frame, 0.4 MB, for each).
 MAX_REPEAT = 10_000
 #: The most samples per pixel --spp takes (Mitsuba counts them in 32 bits; a 2^20-sample reference is hours).
@@ -38,7 +24,7 @@ MAX_SPP = 2 ** 20
 
 def add_parser(sub) -> None:
     """Register ``bench`` and its benchmarks on the sub-command parsers ``sub``."""
-    b = sub.add_parser("bench", help=f"benchmarks: {', '.join(BENCHES)} (default speed)",
+    b = sub.add_parser("bench", help=HELP["bench"],
                        description="The benchmarks that measure the figures the README states: "
                                    f"{', '.join(BENCHES)}. 'envlights bench' alone runs 'bench speed'; "
                                    "'envlights bench BENCH --help' says what each measures and how.")
@@ -139,7 +125,7 @@ def add_parser(sub) -> None:
                    help="comma-separated: classic (issue 8's sequences from city.exr), lasting (issue 15's lasting "
                         "changes: sun-crossing, hand-held, person, lamp-switch, pan; lat-long and fish-eye); "
                         "default both")
-    v.add_argument("--hdri", metavar="DIR", default=str(Path("..") / "shared" / "data" / "hdri"),
+    v.add_argument("--hdri", metavar="DIR", default=os.path.join("..", "shared", "data", "hdri"),
                    help="lasting: folder of the lat-long maps the sequences are made from (default "
                         "../shared/data/hdri; the shipped maps where a map is missing)")
     v.add_argument("--json", help="also write the results as JSON")
@@ -212,6 +198,8 @@ def _add_run_arguments(p, ns, methods) -> None:
 
 def _distinct_maps(maps) -> None:
     """Refuse a map that is missing or given twice (the same file, whatever the name), before any work."""
+    from pathlib import Path
+
     seen = []
     for m in maps:
         p = Path(m)

@@ -11,6 +11,7 @@ import argparse
 import warnings
 
 from ..errors import EnvlightsError
+from ._commands import HELP
 from ._common import EPILOG, _floats3, check_writable, source_files
 
 
@@ -34,7 +35,7 @@ def _times(text: str):
 
 def add_parser(sub) -> None:
     """Register ``calibrate`` on the sub-command parsers ``sub``."""
-    s = sub.add_parser("calibrate", help="write a fish-eye camera's calibration file from its frames",
+    s = sub.add_parser("calibrate", help=HELP["calibrate"],
                        description="Find the image circle of a fish-eye frame and write the calibration JSON "
                                    "(projection, cx, cy, radius, fov, lens, rotate, scale, response) that "
                                    "--calibration reads.", epilog=EPILOG)

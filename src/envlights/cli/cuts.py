@@ -2,16 +2,16 @@
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 from ..errors import EnvlightsError
+from ._commands import HELP
 from ._common import EPILOG, add_map_arguments, check_writable, load_map
 from ._names import CUTS, LUT_SIZE, MARGIN_DEG, PER_CUT, POOL, RINGS, SEQUENCES
 
 
 def add_parser(sub) -> None:
     """Register ``cuts`` on the sub-command parsers ``sub``."""
-    c = sub.add_parser("cuts", help="angular cuts: a light list per normal from one progressive pool",
+    c = sub.add_parser("cuts", help=HELP["cuts"],
                        description="Draw a progressive pool of lights, cut the sphere into caps around well-spread "
                                    "axes, give each cap the first pool lights inside it (their powers rescaled to "
                                    "the map's energy in the cap) and write the lists, per-cut offsets and counts and "
@@ -34,6 +34,8 @@ def add_parser(sub) -> None:
 
 
 def cmd_cuts(args) -> int:
+    from pathlib import Path
+
     import numpy as np
 
     from ..lights import angular_cuts

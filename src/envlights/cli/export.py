@@ -6,9 +6,9 @@ Units and axes: :mod:`envlights.export._units` (one factor per export, printed; 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from ..errors import EnvlightsError
+from ._commands import HELP
 from ._common import EPILOG
 from ._names import ANIMATED, EXPORT_FORMATS as FORMATS, EXPORT_SUFFIXES as SUFFIXES
 
@@ -49,7 +49,7 @@ def add_parser(sub) -> None:
     """Register ``export`` on the sub-command parsers ``sub``."""
     formats = "; ".join(f"{k} ({', '.join(v)})" for k, v in SUFFIXES.items())
     e = sub.add_parser(
-        "export", help="write light sets as glTF, USD, Mitsuba, Blender or three.js lights",
+        "export", help=HELP["export"],
         description="Write a light set (JSON) or a video's light sets (JSON Lines) as the distant lights of another "
                     f"tool: {formats}. A sequence becomes one animated file in {', '.join(ANIMATED)}, else one "
                     "file a frame (NAME_00017.xml, or {frame} in the name).", epilog=EPILOG)
@@ -67,6 +67,8 @@ def add_parser(sub) -> None:
 
 
 def cmd_export(args) -> int:
+    from pathlib import Path
+
     from ..export import export_lights, load_frames
 
     if args.to is not None and args.to.lower() not in FORMATS:
@@ -120,6 +122,8 @@ def radiance_unit(args) -> dict:
 
 def export_targets(output, formats) -> list[Path]:
     """The files ``--export`` writes beside ``output``: its name with each format's suffix (checked writable)."""
+    from pathlib import Path
+
     from ..export import check_output, default_suffix
 
     out = Path(output)

@@ -1,9 +1,9 @@
 """``envlights render`` and ``envlights composite``: the real-time renderer, headless (EXR, PNG, MP4)."""
 from __future__ import annotations
 
-from pathlib import Path
 
 from ..errors import EnvlightsError
+from ._commands import HELP
 from ._common import _positive_int, check_writable
 from ._progress import frames_bar
 from ._scene import (add_scene_arguments, build_renderer, lights_frames, load_env, load_objects, picture_exposure,
@@ -12,7 +12,7 @@ from ._scene import (add_scene_arguments, build_renderer, lights_frames, load_en
 
 def add_parser(sub) -> None:
     """Register ``render`` and ``composite``."""
-    r = sub.add_parser("render", help="render meshes lit by a light set with shadows (OpenGL, headless)",
+    r = sub.add_parser("render", help=HELP["render"],
                        description="Render meshes (or the built-in spheres) under a map's lights with one shadow "
                                    "map per strong light; the map is the background. Writes linear EXR, "
                                    "PNG (fixed exposure --exposure EV, ACES filmic tone curve, sRGB), or with "
@@ -24,7 +24,7 @@ def add_parser(sub) -> None:
     r.set_defaults(weak_shadows="soft")
     r.set_defaults(func=cmd_render)
 
-    c = sub.add_parser("composite", help="put synthetic objects into a photograph (differential rendering)",
+    c = sub.add_parser("composite", help=HELP["composite"],
                        description="Differential rendering (Debevec 1998): a local floor (y = --floor-height) "
                                    "stands for the real floor; the scene is rendered with and without the "
                                    "objects and the difference is added to the background plate. PNG output: "
@@ -43,6 +43,8 @@ def add_parser(sub) -> None:
 
 
 def _check_output(path: str, suffixes, inputs=()) -> str:
+    from pathlib import Path
+
     suffix = Path(path).suffix.lower()
     if suffix not in suffixes:
         raise EnvlightsError(f"{path}: output must end in {', '.join(suffixes)}")
@@ -108,6 +110,8 @@ def _albedo(text: str, what: str):
 
 
 def cmd_composite(args) -> int:
+    from pathlib import Path
+
     from ..io import read_hdr
     from ..render.gl import composite, ground_plane
 

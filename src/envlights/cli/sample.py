@@ -4,6 +4,7 @@ from __future__ import annotations
 import time
 
 from ..errors import EnvlightsError
+from ._commands import HELP
 from ._checks import MAX_SEED, bounded_int, check_light_count, check_map_options
 from ._common import EPILOG, _positive_int, add_map_arguments, load_map, require_matplotlib
 from ._names import COLOURS, DOMAINS, METHODS, SEQUENCES
@@ -15,7 +16,7 @@ MAX_ITERATIONS = 1_000_000
 
 def add_parser(sub) -> None:
     """Register ``sample`` on the sub-command parsers ``sub``."""
-    s = sub.add_parser("sample", help="make n lights from a map and write them as JSON",
+    s = sub.add_parser("sample", help=HELP["sample"],
                        description="Make N directional lights from an HDR map (EXR, HDR, PFM) and write the light "
                                    "set JSON of docs/formats.md.", epilog=EPILOG)
     s.add_argument("map", help="HDR map: .exr, .hdr or .pfm")

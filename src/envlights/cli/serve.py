@@ -11,6 +11,7 @@ import argparse
 import sys
 
 from ..errors import EnvlightsError
+from ._commands import HELP
 from ._names import FILTERS, ON_ERROR, PRIMARIES, STREAM_METHODS, TRANSFERS
 from ._common import EPILOG, _positive_float, _positive_int, _size, add_map_arguments, source_files
 
@@ -18,7 +19,7 @@ from ._common import EPILOG, _positive_float, _positive_int, _size, add_map_argu
 def add_parser(sub) -> None:
     """Register ``serve`` on the sub-command parsers ``sub``."""
     s = sub.add_parser(
-        "serve", help="serve a live page of an object lit by a video's lights (WebGL2, shadows)",
+        "serve", help=HELP["serve"],
         description="Make the lights of every frame of an HDR video as 'envlights video' does and serve a page "
                     "that shows an object lit by them live, with shadows, over the frame's plate; the light sets "
                     "also as JSON (/lights/latest.json) and Server-Sent Events (/lights/stream).", epilog=EPILOG)

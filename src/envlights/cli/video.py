@@ -8,11 +8,10 @@ line). ``--preview out.mp4`` writes a video of the frames with their lights draw
 from __future__ import annotations
 
 import itertools
-import json
 import time
-from pathlib import Path
 
 from ..errors import EnvlightsError
+from ._commands import HELP
 from ._names import (COLOURS, DEFAULT_METHOD, DOMAINS, FILTERS, ON_ERROR, PRIMARIES, SEQUENCES, STABLE_KEYS,
                      STREAM_METHODS, TRANSFERS)
 from ._common import EPILOG, _positive_float, _positive_int, add_map_arguments, check_writable, source_files
@@ -23,7 +22,7 @@ from .export import add_export_argument, check_exports, radiance_unit, run_expor
 def add_parser(sub) -> None:
     """Register ``video`` on the sub-command parsers ``sub``."""
     s = sub.add_parser(
-        "video", help="make n lights for every frame of an HDR video and write them as JSON Lines",
+        "video", help=HELP["video"],
         description="Make N directional lights for every frame of an HDR video -- light k the same light in every "
                     "frame (by default the first frame's lights, their directions fixed and their powers from "
                     "every frame; other methods filtered over time) -- and write one light-set JSON object a line "
@@ -105,9 +104,13 @@ class _Lines:
     written and flushed a light set, every line the same number of lights."""
 
     def __init__(self, path):
+        from pathlib import Path
+
         self.path, self.file, self.count, self.n = Path(path), None, 0, None
 
     def write(self, lights) -> None:
+        import json
+
         if self.n is None:
             self.n = len(lights)
         elif len(lights) != self.n:
@@ -129,6 +132,8 @@ class _Lines:
 
 
 def cmd_video(args) -> int:
+    from pathlib import Path
+
     from ..temporal import LightStream
     from ..video import PreviewWriter
 

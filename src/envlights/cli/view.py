@@ -11,6 +11,7 @@ import os
 import time
 
 from ..errors import EnvlightsError
+from ._commands import HELP
 from ._common import check_writable
 from ._scene import (add_scene_arguments, lights_frames, load_env, load_objects, scene_camera, scene_cuts, scene_inputs,
                      write_png_pixels)
@@ -61,8 +62,7 @@ def _marker_matrix(cam):
 
 
 def add_parser(sub) -> None:
-    v = sub.add_parser("view", help="the renderer in a window: drag to orbit, scroll to zoom, L: light markers, "
-                                    "Esc to quit",
+    v = sub.add_parser("view", help=HELP["view"],
                        description="Open a window (glfw) showing the scene lit by the lights; the title shows the "
                                    "light count and frames a second. Needs a display.")
     add_scene_arguments(v)

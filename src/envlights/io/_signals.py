@@ -19,7 +19,6 @@ from __future__ import annotations
 import os
 import signal
 import sys
-import threading
 from contextlib import contextmanager
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -106,6 +105,8 @@ def _handler(signum, frame):
 
 
 def _main_thread() -> bool:
+    import threading
+
     return threading.current_thread() is threading.main_thread()
 
 
