@@ -282,33 +282,51 @@ def test_soft_shadows_give_a_strong_light_the_penumbra_of_its_solid_angle(radius
 
 
 # ------------------------------------------------------------------------------------------------ silhouettes
-def _contour_dips(value, labels, drop=0.2) -> int:
-    """Contour pixels of each object (label > 1: an object pixel with a 4-neighbour of another label) whose value
-    is below ``(1 - drop)`` times that of every contour pixel of the object among its 8 neighbours (at least 2)."""
-    h, w = labels.shape
+#: How far along the silhouette (pixels, each way) a pixel's neighbour is looked for (module doc of the test).
+SPECK_REACH = 4
+
+
+def silhouette_specks(y, labels, grazing, reach: int = SPECK_REACH) -> int:
+    """Pixels darker than both neighbours along the silhouette (the issue's speck count).
+
+    Each object's outline (label > 1; ``cv2.findContours``: its boundary pixels in order along the curve, not
+    across it); a pixel's neighbour on each side is the nearest outline pixel, at most ``reach`` steps away, whose
+    sample is at least as grazing (``grazing``: the cosine between the sample's normal and the direction to the
+    eye, 0 at the silhouette). On a digital outline the staircase puts the next pixel's sample deeper inside or
+    nearer the rim than this one's; the shading of a sphere's rim changes fast with that inset (the rim against
+    the floor is nearly black at the silhouette), so the plain next pixel can be legitimately brighter. A neighbour
+    sampled at least as near the rim is as dark where the rim is dark: a pixel darker than both is a speck."""
+    import cv2
+
     count = 0
     for k in np.unique(labels[labels > 1]):
-        m = labels == k
-        pad = np.pad(m, 1)
-        contour = m & ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
-        for i, j in zip(*np.nonzero(contour)):
-            a, b = slice(max(i - 1, 0), i + 2), slice(max(j - 1, 0), j + 2)
-            nb = value[a, b][contour[a, b]]
-            nb = np.delete(nb, np.flatnonzero((np.argwhere(contour[a, b]) == [i - a.start, j - b.start]).all(1)))
-            if len(nb) >= 2 and value[i, j] < (1 - drop) * nb.min():
-                count += 1
+        outlines, _ = cv2.findContours((labels == k).astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        for c in outlines:
+            p = c[:, 0, :]
+            n = len(p)
+            if n < 3:
+                continue
+            v, g = y[p[:, 1], p[:, 0]], grazing[p[:, 1], p[:, 0]]
+            for i in range(n):
+                nb = [next((v[(i + side * s) % n] for s in range(1, reach + 1)
+                            if g[(i + side * s) % n] <= g[i]), None) for side in (-1, 1)]
+                if None not in nb and v[i] < min(nb):
+                    count += 1
     return count
 
 
 @pytest.mark.parametrize("bias, specks, mode", [(None, False, "nearest"), (None, False, "soft"),
                                                ((0.0, 0.0), True, "nearest")])
 def test_no_dark_specks_on_the_silhouettes_of_the_demo_scene(bias, specks, mode):
-    """The demo scene (the built-in spheres, 216 lights of the shipped city map, every one with a shadow map): along
-    each sphere's silhouette no pixel's shadow visibility (shadowed / unshadowed radiance of the same lights) dips
-    20 % below both of its neighbours along the silhouette; nor with 72 + 5000 lights and soft weak shadows (the
-    render command's default). With no shadow bias the test sees the specks."""
+    """The demo scene (the built-in spheres, 216 lights of the shipped city map, every one with a shadow map; and
+    72 + 5000 lights with soft weak shadows, the render command's default), 160 x 120, one sample a pixel: no
+    pixel of a sphere's silhouette is darker than both its neighbours along the silhouette
+    (:func:`silhouette_specks`, the rendered luminance itself). With no shadow bias the count sees the acne
+    (10-23 at reach 1-4). Neighbours taken as the plain next outline pixels instead count 78 'specks' in the
+    correct render (19 even at a 20 % drop): the staircase's different insets into the dark rim."""
     gl = require_gl()
     from envlights import generate_lights
+    from envlights.colour import luminance
     from envlights.maps import shipped_maps
     from envlights.render import Camera
 
@@ -320,22 +338,19 @@ def test_no_dark_specks_on_the_silhouettes_of_the_demo_scene(bias, specks, mode)
         lights = generate_lights(env, 216)
     cam = Camera(width=160, height=120)
     options = {"weak_shadows": mode} if bias is None else {"bias": bias}
-    shadowed = gl.Renderer(gl.builtin_scene("spheres"), cam, **options)
-    shadowed.set_envmap(env)
-    shadowed.set_lights(lights)
-    lit = shadowed.render()
-    labels = shadowed.ids.copy()
-    open_ = gl.Renderer(gl.builtin_scene("spheres"), cam, weak_shadows="none")
-    open_.set_envmap(env)
-    open_.set_lights(lights, strong=0)
-    unshadowed = open_.render()
-    for r in (shadowed, open_):
-        r.release()
-    from envlights.colour import luminance
-    y0 = luminance(unshadowed)
-    vis = np.where(y0 > 1e-6, luminance(lit) / np.maximum(y0, 1e-6), 1.0)
-    dips = _contour_dips(vis, labels)
-    assert (dips > 0) == specks, dips
+    r = gl.Renderer(gl.builtin_scene("spheres"), cam, **options)
+    r.set_envmap(env)
+    r.set_lights(lights)
+    y = luminance(r.render())
+    labels = r.ids.copy()
+    w, h = r.colour.size
+    pos, nrm = (np.frombuffer(t.read(), np.float32).reshape(h, w, 4)[::-1].astype(np.float64) for t in r.gtex[:2])
+    r.release()
+    eye = np.asarray(cam.origin, float) - pos[..., :3]
+    eye /= np.maximum(np.linalg.norm(eye, axis=-1, keepdims=True), 1e-12)
+    grazing = np.einsum("ijk,ijk->ij", nrm[..., :3], eye)
+    count = silhouette_specks(y, labels, grazing)
+    assert (count > 0) == specks, count
 
 
 def test_shadow_catcher_ratio_is_clamped_to_0_1_and_scales_the_plate():
