@@ -44,6 +44,53 @@ def test_default_exposure_is_log2_of_mid_grey_over_the_solid_angle_weighted_medi
     assert default_exposure(np.zeros((8, 16, 3))) == 0.0
 
 
+def test_white_point_is_where_the_picture_reaches_255():
+    from envlights.colour import to_uint8, white_point
+
+    x = white_point()
+    assert to_uint8(tonemap([[x * (1 - 1e-9)] * 3], 1.0, curve="aces")).max() == 254
+    assert to_uint8(tonemap([[x * (1 + 1e-9)] * 3], 1.0, curve="aces")).min() == 255
+
+
+def test_white_exposure_is_that_of_the_brightest_white_surface():
+    """A uniform map L: every normal gets E = pi L, a white surface shows L: EV = log2(x_w / L); a black map has no
+    limit; the default never exceeds log2(0.18 / Y_med)."""
+    from envlights.colour import median_exposure, white_exposure, white_point
+
+    # the pixel sums are a midpoint rule: at 64 x 128 within ~0.03 % of pi L (2e-3 stops = 0.14 %)
+    assert white_exposure(np.full((64, 128, 3), 0.5)) == pytest.approx(np.log2(white_point() / 0.5), abs=2e-3)
+    assert white_exposure(np.zeros((8, 16, 3))) == np.inf
+    rng = np.random.default_rng(5)
+    img = rng.lognormal(0.0, 3.0, (32, 64, 3))
+    assert default_exposure(img) == min(median_exposure(img), white_exposure(img))
+
+
+@pytest.mark.parametrize("name", ["city", "forest", "studio"])
+def test_default_exposure_clips_no_white_object_on_any_shipped_map(name):
+    """The demo scene, every surface of albedo 0.9 (a white paper), under 72 + 5000 lights of each shipped map and
+    tone-mapped at the map's default EV: no object or floor pixel is white-clipped (the brightest white surface
+    sits at the white point; 0.9 leaves room for the lights' approximation of the map, ~1 %). The studio map
+    (a few lamps over black: EV log2(0.18 / Y_med) = +5.4) clipped two thirds of them at the median's EV."""
+    gl = require_gl()
+    from envlights.colour import median_exposure, to_uint8
+    from envlights.lights import strong_weak
+    from envlights.maps import shipped_maps
+    from envlights.render import Camera
+
+    env = EnvMap.from_file([p for p in shipped_maps() if p.stem == name][0])
+    r = gl.Renderer(gl.builtin_scene("spheres", albedo=0.9), Camera(width=96, height=54), weak_shadows="none")
+    r.set_envmap(env)
+    r.set_lights(strong_weak(env, 72, 5000))
+    img = r.render()
+    geometry = r.ids > 0
+    r.release()
+    clipped = (to_uint8(tonemap(img, 2.0 ** default_exposure(env), curve="aces")) == 255).any(-1)
+    assert not clipped[geometry].any(), clipped[geometry].mean()
+    if name == "studio":
+        at_median = (to_uint8(tonemap(img, 2.0 ** median_exposure(env), curve="aces")) == 255).any(-1)
+        assert at_median[geometry].mean() > 0.5
+
+
 def test_weighted_median_counts_weights_not_samples():
     assert weighted_median([1.0, 2.0, 3.0], [1.0, 1.0, 1.0]) == 2.0
     assert weighted_median([1.0, 2.0, 3.0], [0.1, 0.1, 5.0]) == 3.0

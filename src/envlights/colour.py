@@ -58,7 +58,7 @@ def aces_filmic(x) -> np.ndarray:
     values out; :func:`srgb_encode` follows).
 
     ``f(x) = x (2.51 x + 0.03) / (x (2.43 x + 0.59) + 0.14)``, applied to each channel; ``f(0) = 0``, it rises
-    monotonically and reaches 1 at ``x ~ 10.5`` (then clamped).
+    monotonically and reaches 1 at ``x = 7.24`` (the root of ``0.08 x^2 - 0.56 x - 0.14``; then clamped).
 
     References
     ----------
@@ -87,13 +87,69 @@ def weighted_median(values, weights) -> float:
     return float(v[order][np.searchsorted(cum, 0.5 * cum[-1])])
 
 
+def white_point() -> float:
+    """The exposed linear value at which a picture's 8-bit pixel reaches 255: the ACES curve (:func:`aces_filmic`)
+    then sRGB then rounding (:func:`to_uint8`) give 255 from ``f(x) >= c``, ``c`` the sRGB decoding of 254.5 / 255;
+    ``x`` is the positive root of ``(2.51 - 2.43 c) x^2 + (0.03 - 0.59 c) x - 0.14 c = 0`` (6.377)."""
+    e = 254.5 / 255.0
+    c = ((e + 0.055) / 1.055) ** 2.4
+    a, b, k = 2.51 - 2.43 * c, 0.03 - 0.59 * c, -0.14 * c
+    return float((-b + np.sqrt(b * b - 4.0 * a * k)) / (2.0 * a))
+
+
+def _power_and_directions(envmap):
+    """The map as at most ~8192 blocks: each block's ``integral L dw`` (rgb) and its power-weighted direction."""
+    if hasattr(envmap, "reduced") and hasattr(envmap, "directions"):
+        small = envmap.reduced(8192)                # energy-conserving (EnvMap.reduced)
+        power = np.asarray(small.rgb, np.float64) * np.asarray(small.solid_angles, np.float64)[..., None]
+        return power.reshape(-1, 3), np.asarray(small.directions, np.float64).reshape(-1, 3)
+    rgb = np.asarray(envmap, dtype=np.float64)
+    h, w = rgb.shape[:2]
+    t = np.linspace(0.0, np.pi, h + 1)
+    theta = (np.arange(h) + 0.5) * np.pi / h
+    phi = (np.arange(w) + 0.5) * 2.0 * np.pi / w
+    d = np.stack([np.sin(theta)[:, None] * np.sin(phi), np.broadcast_to(np.cos(theta)[:, None], (h, w)),
+                  -np.sin(theta)[:, None] * np.cos(phi)], axis=-1)
+    power = rgb * ((np.cos(t[:-1]) - np.cos(t[1:])) * 2.0 * np.pi / w)[:, None, None]
+    rows, cols = np.arange(0, h, -(-h // 64)), np.arange(0, w, -(-w // 128))
+    block = np.add.reduceat(np.add.reduceat(power, rows, axis=0), cols, axis=1)
+    y = power @ LUMINANCE + 1e-300
+    dirs = np.add.reduceat(np.add.reduceat(d * y[..., None], rows, axis=0), cols, axis=1)
+    dirs /= np.maximum(np.linalg.norm(dirs, axis=-1, keepdims=True), 1e-300)
+    return block.reshape(-1, 3), dirs.reshape(-1, 3)
+
+
+def white_exposure(envmap, normals: int = 1024) -> float:
+    """The largest EV at which no white Lambertian surface lit by the map is clipped, in stops (inf for a black map).
+
+    A surface of albedo 1 and normal n shows the radiance ``E(n) / pi``, ``E(n) = integral L(w) max(0, n . w) dw``
+    per channel (the brightest a diffuse object can be under the map); ``EV = log2(x_w pi / max_n,c E_c(n))``,
+    ``x_w`` the :func:`white_point`. The max is over ``normals`` Fibonacci directions (spaced ~0.11 rad; E is a
+    cosine convolution, so it misses the true max by at most ~0.3 %) and the map reduced to ~8192 pixels
+    (energy-conserving). What is brighter than any white surface -- the light sources themselves, a sun, a lamp
+    -- still clips."""
+    power, dirs = _power_and_directions(envmap)
+    k = np.arange(normals) + 0.5
+    z = 1.0 - 2.0 * k / normals
+    r = np.sqrt(np.maximum(1.0 - z * z, 0.0))
+    a = np.pi * (3.0 - np.sqrt(5.0)) * k
+    n = np.stack([r * np.cos(a), z, r * np.sin(a)], axis=-1)
+    e = float((np.maximum(n @ dirs.T, 0.0) @ np.maximum(power, 0.0)).max())
+    return float(np.log2(white_point() * np.pi / e)) if e > 0 else float("inf")
+
+
 def default_exposure(envmap) -> float:
-    """The default exposure of pictures of a map, in stops: ``EV = log2(0.18 / Y_med)``.
+    """The default exposure of pictures of a map, in stops: ``EV = log2(0.18 / Y_med)``, at most
+    :func:`white_exposure`.
 
     ``Y_med`` is the solid-angle-weighted median of the map's Rec. 709 luminance (:func:`weighted_median` of the
     pixels' luminance, each pixel weighted by its solid angle); the picture's linear radiance is multiplied by
     ``2 ** EV`` before the tone curve. A map whose median is 0 (more than half of the sphere black) takes the
-    median of its lit (Y > 0) pixels instead; an all-black map gets ``EV = 0``.
+    median of its lit (Y > 0) pixels instead; an all-black map gets ``EV = 0``. A map lit by a few bright
+    sources over a dark surround (a studio: median 1e-3 of its lamps' irradiance) would be exposed so far up
+    that every object it lights turns white: the EV is lowered to :func:`white_exposure`, where a white
+    Lambertian surface facing the brightest light just reaches the tone curve's white, so only what is brighter
+    than any lit surface (the sources seen directly) clips. Both depend on the map only.
 
     Parameters
     ----------
@@ -113,6 +169,11 @@ def default_exposure(envmap) -> float:
     >>> default_exposure(np.full((8, 16, 3), 0.72))
     -2.0
     """
+    return float(min(median_exposure(envmap), white_exposure(envmap)))
+
+
+def median_exposure(envmap) -> float:
+    """``log2(0.18 / Y_med)`` of :func:`default_exposure`, without its white limit."""
     if hasattr(envmap, "luminance") and hasattr(envmap, "solid_angles"):
         y, sa = np.asarray(envmap.luminance), np.asarray(envmap.solid_angles)
     else:

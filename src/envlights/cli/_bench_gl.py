@@ -45,8 +45,8 @@ def cmd_bench_render_gl(args) -> int:
 
     check_writable(args.json)
     parts = {p.strip() for p in args.gl_parts.split(",")}
-    if not parts or not parts <= {"speed", "accuracy", "shadows"}:
-        raise EnvlightsError(f"--gl-parts '{args.gl_parts}': expected some of speed, accuracy, shadows")
+    if not parts or not parts <= {"speed", "accuracy", "shadows", "exposure"}:
+        raise EnvlightsError(f"--gl-parts '{args.gl_parts}': expected some of speed, accuracy, shadows, exposure")
     check_map_options(args)
     path = args.map or str(default_maps()[0])
     envmap = load_map(args, path)
@@ -118,14 +118,24 @@ def cmd_bench_render_gl(args) -> int:
         res = gl_weak_shadows(envmap, Camera(width=w, height=h), **({} if args.spp is None else {"spp": args.spp}))
         out["shadows"] = {"rows": res["rows"], "ground_pixels": res["ground_pixels"], "width": w, "height": h}
         print(f"\nweak lights' shadows: {w}x{h}, 'spheres' scene, against Mitsuba's render of the map; ground edges: "
-              f"floor pixels ({res['ground_pixels']}) whose gradient exceeds the reference's 3 x 3 maximum by 2 % of "
-              f"the ground's median luminance")
+              f"floor pixels ({res['ground_pixels']}, two pixels inside the silhouettes and the frame) whose gradient "
+              f"exceeds the reference's 3 x 3 maximum by 2 % of the ground's median luminance")
         print(format_gl_weak_shadows(res))
         rows = {r["case"]: r for r in res["rows"]}
         soft, shadowed = rows["72 + 5000 soft"], rows["216 shadowed"]
         ok = soft["error"] <= shadowed["error"] and soft["ground_edges"] == 0
         print(f"72 + 5000 soft: error {soft['error']:.4f} (216 shadowed: {shadowed['error']:.4f}), "
               f"{soft['ground_edges']} ground edges: {'PASS' if ok else 'FAIL'}")
+    if "exposure" in parts:
+        from ..bench import exposure_clipping, format_exposure_clipping
+
+        res = exposure_clipping(envmap)
+        out["exposure"] = res
+        print("\nexposure: the demo scene (spheres, 320x180, 72 + 5000 lights, soft weak shadows, 2 x 2 samples) and "
+              "the map tone-mapped (ACES, sRGB, 8 bits): white-clipped share (a channel at 255) at "
+              "log2(0.18 / Y_med) -> at the default EV (that, at most the white limit: a white Lambertian surface "
+              "facing the brightest light just white); the map's share weighted by solid angle")
+        print(format_exposure_clipping(res, envmap.name))
     if args.json:
         write_json(args.json, out)
     return 0

@@ -74,8 +74,10 @@ def add_scene_arguments(p: argparse.ArgumentParser, builtin: bool = True, env_he
     q.add_argument("--exposure", type=_finite, default=None, metavar="EV",
                    help="PNG/MP4 exposure in stops: the linear radiance times 2**EV, then the ACES filmic curve "
                         "(Narkowicz 2015) and the sRGB transfer function. Default: log2(0.18 / Y_med), Y_med the "
-                        "solid-angle-weighted median luminance of --env (envlights.colour.default_exposure), one "
-                        "exposure for plate, render, composite and every frame. EXR output stays linear")
+                        "solid-angle-weighted median luminance of --env, at most the EV at which a white "
+                        "Lambertian surface facing the map's brightest light just reaches white "
+                        "(envlights.colour.default_exposure), one exposure for plate, render, composite and every "
+                        "frame. EXR output stays linear")
 
 
 def _finite(text: str) -> float:
