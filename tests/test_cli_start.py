@@ -183,7 +183,8 @@ def test_a_help_loads_its_own_command_and_few_modules(argv):
     status, loaded = _modules(_MODULES_PROBE, *argv, "--help")
     base = _modules("import argparse, sys\nprint(repr((0, sorted(sys.modules))))")[1]
     assert status == 0
-    commands = {m.split(".")[2] for m in loaded if m.startswith("envlights.cli.") and not m.split(".")[2].startswith("_")}
+    commands = {m.split(".")[2] for m in loaded
+                if m.startswith("envlights.cli.") and not m.split(".")[2].startswith("_")}
     own = {MODULES[argv[0]], "export"} if argv else set()
     assert commands <= own, f"envlights {' '.join(argv)} --help loaded the modules of {sorted(commands - own)}"
     extra = {m for m in loaded if not m.startswith("envlights")} - set(base)

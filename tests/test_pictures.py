@@ -329,51 +329,18 @@ def test_soft_shadows_give_a_strong_light_the_penumbra_of_its_solid_angle(radius
 
 
 # ------------------------------------------------------------------------------------------------ silhouettes
-#: How far along the silhouette (pixels, each way) a pixel's neighbour is looked for (module doc of the test).
-SPECK_REACH = 4
-
-
-def silhouette_specks(y, labels, grazing, reach: int = SPECK_REACH) -> int:
-    """Pixels darker than both neighbours along the silhouette (the issue's speck count).
-
-    Each object's outline (label > 1; ``cv2.findContours``: its boundary pixels in order along the curve, not
-    across it); a pixel's neighbour on each side is the nearest outline pixel, at most ``reach`` steps away, whose
-    sample is at least as grazing (``grazing``: the cosine between the sample's normal and the direction to the
-    eye, 0 at the silhouette). On a digital outline the staircase puts the next pixel's sample deeper inside or
-    nearer the rim than this one's; the shading of a sphere's rim changes fast with that inset (the rim against
-    the floor is nearly black at the silhouette), so the plain next pixel can be legitimately brighter. A neighbour
-    sampled at least as near the rim is as dark where the rim is dark: a pixel darker than both is a speck."""
-    import cv2
-
-    count = 0
-    for k in np.unique(labels[labels > 1]):
-        outlines, _ = cv2.findContours((labels == k).astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-        for c in outlines:
-            p = c[:, 0, :]
-            n = len(p)
-            if n < 3:
-                continue
-            v, g = y[p[:, 1], p[:, 0]], grazing[p[:, 1], p[:, 0]]
-            for i in range(n):
-                nb = [next((v[(i + side * s) % n] for s in range(1, reach + 1)
-                            if g[(i + side * s) % n] <= g[i]), None) for side in (-1, 1)]
-                if None not in nb and v[i] < min(nb):
-                    count += 1
-    return count
-
-
 @pytest.mark.parametrize("bias, specks, mode", [(None, False, "nearest"), (None, False, "soft"),
                                                ((0.0, 0.0), True, "nearest")])
 def test_no_dark_specks_on_the_silhouettes_of_the_demo_scene(bias, specks, mode):
     """The demo scene (the built-in spheres, 216 lights of the shipped city map, every one with a shadow map; and
     72 + 5000 lights with soft weak shadows, the render command's default), 160 x 120, one sample a pixel: no
     pixel of a sphere's silhouette is darker than both its neighbours along the silhouette
-    (:func:`silhouette_specks`, the rendered luminance itself). With no shadow bias the count sees the acne
-    (10-23 at reach 1-4). Neighbours taken as the plain next outline pixels instead count 78 'specks' in the
-    correct render (19 even at a 20 % drop): the staircase's different insets into the dark rim."""
-    gl = require_gl()
+    (:func:`envlights.bench.silhouette_specks`, the rendered luminance itself). With no shadow bias the count
+    sees the acne (10-23 at reach 1-4). Neighbours taken as the plain next outline pixels instead count 78
+    'specks' in the correct render (19 even at a 20 % drop): the staircase's different insets into the dark rim."""
+    require_gl()
     from envlights import generate_lights
-    from envlights.colour import luminance
+    from envlights.bench import demo_specks
     from envlights.maps import shipped_maps
     from envlights.render import Camera
 
@@ -383,20 +350,8 @@ def test_no_dark_specks_on_the_silhouettes_of_the_demo_scene(bias, specks, mode)
         lights = strong_weak(env, 72, 5000)
     else:
         lights = generate_lights(env, 216)
-    cam = Camera(width=160, height=120)
     options = {"weak_shadows": mode} if bias is None else {"bias": bias}
-    r = gl.Renderer(gl.builtin_scene("spheres"), cam, **options)
-    r.set_envmap(env)
-    r.set_lights(lights)
-    y = luminance(r.render())
-    labels = r.ids.copy()
-    w, h = r.colour.size
-    pos, nrm = (np.frombuffer(t.read(), np.float32).reshape(h, w, 4)[::-1].astype(np.float64) for t in r.gtex[:2])
-    r.release()
-    eye = np.asarray(cam.origin, float) - pos[..., :3]
-    eye /= np.maximum(np.linalg.norm(eye, axis=-1, keepdims=True), 1e-12)
-    grazing = np.einsum("ijk,ijk->ij", nrm[..., :3], eye)
-    count = silhouette_specks(y, labels, grazing)
+    count = demo_specks(env, lights, Camera(width=160, height=120), **options)
     assert (count > 0) == specks, count
 
 

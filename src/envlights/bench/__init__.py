@@ -24,7 +24,7 @@ from ._common import default_maps, machine, parse_method, resized
 from ._gl import (SPEED_COUNTS, SPEED_SIZES, format_gl_accuracy, format_gl_speed, gl_accuracy, gl_baseline,
                   gl_cuts_speed, gl_floors, gl_speed, load_average, upper_hemisphere, gl_weak_shadows,
                   format_gl_weak_shadows, ground_edges, ground_mask)
-from ._pictures import exposure_clipping, format_exposure_clipping
+from ._pictures import demo_specks, exposure_clipping, format_exposure_clipping, silhouette_specks, speck_counts
 from ._motion import CORRESPONDENCE, MOTION_METHODS, changes, format_motion, light_moves, motion
 from ._lights import (accurate_steps, format_accurate_steps, format_accurate_vs_variance_min, format_lights,
                       lights_quality, lights_speed)
@@ -48,4 +48,5 @@ __all__ = ["lasting_bench", "lasting_table", "lasting_floors", "format_lasting",
            "gl_baseline", "format_gl_speed", "format_gl_accuracy", "gl_floors", "load_average", "gl_cuts_speed",
            "upper_hemisphere", "SPEED_SIZES", "SPEED_COUNTS", "cameras_bench", "format_cameras",
            "gl_weak_shadows", "format_gl_weak_shadows", "ground_edges", "ground_mask",
-           "exposure_clipping", "format_exposure_clipping"]
+           "exposure_clipping", "format_exposure_clipping",
+           "silhouette_specks", "demo_specks", "speck_counts"]

@@ -45,8 +45,9 @@ def cmd_bench_render_gl(args) -> int:
 
     check_writable(args.json)
     parts = {p.strip() for p in args.gl_parts.split(",")}
-    if not parts or not parts <= {"speed", "accuracy", "shadows", "exposure"}:
-        raise EnvlightsError(f"--gl-parts '{args.gl_parts}': expected some of speed, accuracy, shadows, exposure")
+    if not parts or not parts <= {"speed", "accuracy", "shadows", "exposure", "specks"}:
+        raise EnvlightsError(f"--gl-parts '{args.gl_parts}': expected some of speed, accuracy, shadows, exposure, "
+                             "specks")
     check_map_options(args)
     path = args.map or str(default_maps()[0])
     envmap = load_map(args, path)
@@ -136,6 +137,15 @@ def cmd_bench_render_gl(args) -> int:
               "log2(0.18 / Y_med) -> at the default EV (that, at most the white limit: a white Lambertian surface "
               "facing the brightest light just white); the map's share weighted by solid angle")
         print(format_exposure_clipping(res, envmap.name))
+    if "specks" in parts:
+        from ..bench import speck_counts
+
+        out["specks"] = speck_counts(envmap)
+        print("\nspecks: the demo scene (spheres, 160x120, one sample a pixel): silhouette pixels darker than both "
+              "neighbours along the outline (each the nearest outline pixel within 4 steps sampled at least as "
+              "grazing)")
+        for row in out["specks"]:
+            print(f"{row['case']}: {row['specks']}")
     if args.json:
         write_json(args.json, out)
     return 0

@@ -96,7 +96,8 @@ def add_parser(sub) -> None:
                    help="with --renderer gl: some of speed, accuracy, shadows (the weak lights' shadows on the "
                         "ground: 216 shadowed vs 72 + 5000 nearest / soft against Mitsuba, at --gl-sizes or "
                         "640x360), exposure (the share of white-clipped pixels at the map's default EV, with and "
-                        "without its white limit); default speed,accuracy")
+                        "without its white limit), specks (silhouette pixels darker than both neighbours along the "
+                        "silhouette, demo scene); default speed,accuracy")
     r.add_argument("--frames", type=_positive_int, default=8, help="with --renderer gl: timed frames per row (8)")
     r.add_argument("--gl-sizes", type=_gl_sizes, default=None, metavar="WxH[,WxH...]",
                    help="with --renderer gl: image sizes of the speed rows (default 320x240,1280x720)")
