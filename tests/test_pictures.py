@@ -44,6 +44,53 @@ def test_default_exposure_is_log2_of_mid_grey_over_the_solid_angle_weighted_medi
     assert default_exposure(np.zeros((8, 16, 3))) == 0.0
 
 
+def test_white_point_is_where_the_picture_reaches_255():
+    from envlights.colour import to_uint8, white_point
+
+    x = white_point()
+    assert to_uint8(tonemap([[x * (1 - 1e-9)] * 3], 1.0, curve="aces")).max() == 254
+    assert to_uint8(tonemap([[x * (1 + 1e-9)] * 3], 1.0, curve="aces")).min() == 255
+
+
+def test_white_exposure_is_that_of_the_brightest_white_surface():
+    """A uniform map L: every normal gets E = pi L, a white surface shows L: EV = log2(x_w / L); a black map has no
+    limit; the default never exceeds log2(0.18 / Y_med)."""
+    from envlights.colour import median_exposure, white_exposure, white_point
+
+    # the pixel sums are a midpoint rule: at 64 x 128 within ~0.03 % of pi L (2e-3 stops = 0.14 %)
+    assert white_exposure(np.full((64, 128, 3), 0.5)) == pytest.approx(np.log2(white_point() / 0.5), abs=2e-3)
+    assert white_exposure(np.zeros((8, 16, 3))) == np.inf
+    rng = np.random.default_rng(5)
+    img = rng.lognormal(0.0, 3.0, (32, 64, 3))
+    assert default_exposure(img) == min(median_exposure(img), white_exposure(img))
+
+
+@pytest.mark.parametrize("name", ["city", "forest", "studio"])
+def test_default_exposure_clips_no_white_object_on_any_shipped_map(name):
+    """The demo scene, every surface of albedo 0.9 (a white paper), under 72 + 5000 lights of each shipped map and
+    tone-mapped at the map's default EV: no object or floor pixel is white-clipped (the brightest white surface
+    sits at the white point; 0.9 leaves room for the lights' approximation of the map, ~1 %). The studio map
+    (a few lamps over black: EV log2(0.18 / Y_med) = +5.4) clipped two thirds of them at the median's EV."""
+    gl = require_gl()
+    from envlights.colour import median_exposure, to_uint8
+    from envlights.lights import strong_weak
+    from envlights.maps import shipped_maps
+    from envlights.render import Camera
+
+    env = EnvMap.from_file([p for p in shipped_maps() if p.stem == name][0])
+    r = gl.Renderer(gl.builtin_scene("spheres", albedo=0.9), Camera(width=96, height=54), weak_shadows="none")
+    r.set_envmap(env)
+    r.set_lights(strong_weak(env, 72, 5000))
+    img = r.render()
+    geometry = r.ids > 0
+    r.release()
+    clipped = (to_uint8(tonemap(img, 2.0 ** default_exposure(env), curve="aces")) == 255).any(-1)
+    assert not clipped[geometry].any(), clipped[geometry].mean()
+    if name == "studio":
+        at_median = (to_uint8(tonemap(img, 2.0 ** median_exposure(env), curve="aces")) == 255).any(-1)
+        assert at_median[geometry].mean() > 0.5
+
+
 def test_weighted_median_counts_weights_not_samples():
     assert weighted_median([1.0, 2.0, 3.0], [1.0, 1.0, 1.0]) == 2.0
     assert weighted_median([1.0, 2.0, 3.0], [0.1, 0.1, 5.0]) == 3.0
@@ -197,8 +244,8 @@ def test_soft_weak_shadows_have_no_cell_borders_on_the_ground():
     """72 strong + 5000 weak lights of the shipped city map against Mitsuba's render of the map (96 x 54): with each
     weak light borrowing its nearest strong light's hard shadow ('nearest') the ground shows edges Mitsuba's render
     lacks (the strong lights' cell borders) and the error is 4 x that of 216 shadowed lights; with 'soft' there is
-    no such edge and the error is within a fifth of the 216 shadowed lights' (bench: at most it on sunrise, 0.3 %
-    above it here)."""
+    no such edge and the error is at most the 216 shadowed lights' (0.3 % above it while the strong lights' own
+    shadows were hard; with the penumbra of their solid angle 0.8 % below it, bench at 128 spp)."""
     require_gl()
     try:
         import mitsuba  # noqa: F401
@@ -216,37 +263,84 @@ def test_soft_weak_shadows_have_no_cell_borders_on_the_ground():
     assert nearest["ground_edges"] > 0                  # the measure sees the borders
     assert soft["ground_edges"] == 0
     assert nearest["error"] > 2 * shadowed["error"]
-    assert soft["error"] <= 1.2 * shadowed["error"], (soft["error"], shadowed["error"])
+    assert soft["error"] <= shadowed["error"], (soft["error"], shadowed["error"])
+
+
+def _disk_visibility(points, d, radius, samples=576):
+    """Analytic visibility of a uniform disk light (the directions within ``radius`` rad of ``d``) past the
+    'spheres' from ``points`` (..., 3): the share of ``samples`` directions of the cap, each the centre of an equal
+    solid angle (golden-angle spiral), whose ray misses every sphere."""
+    from envlights.render._mitsuba import SPHERES
+
+    t = np.cross(d, [0.0, 0.0, 1.0])
+    t /= np.linalg.norm(t)
+    b = np.cross(d, t)
+    k = np.arange(samples)
+    cos_r = 1.0 - (k + 0.5) / samples * (1.0 - np.cos(radius))
+    phi = k * np.pi * (3.0 - np.sqrt(5.0))
+    sin_r = np.sqrt(1.0 - cos_r ** 2)
+    dirs = cos_r[:, None] * d + sin_r[:, None] * (np.cos(phi)[:, None] * t + np.sin(phi)[:, None] * b)
+    vis = np.zeros(points.shape[:-1])
+    for s in dirs:
+        free = np.ones(points.shape[:-1], bool)
+        for c, r in SPHERES:
+            v = np.asarray(c) - points
+            along = np.maximum(v @ s, 0.0)
+            free &= np.linalg.norm(v - along[..., None] * s, axis=-1) >= r
+        vis += free
+    return vis / samples
+
+
+@pytest.mark.parametrize("radius_deg", [4.0, 8.0])
+def test_soft_shadows_give_a_strong_light_the_penumbra_of_its_solid_angle(radius_deg):
+    """With soft weak shadows a strong light's own shadow is that of the disk of its solid angle (a sun's penumbra,
+    widening with the distance from the occluder; its lack left 390 ground pixels at 640 x 360 with an edge
+    Mitsuba's render lacks). One light of solid angle 2 pi (1 - cos r) over the spheres: on the floor's penumbra
+    (the disk light's analytic visibility in (0.05, 0.95)) the rendered visibility is at least twice as close to
+    the disk's as the hard shadow-mapped one ('nearest', the same light as a point)."""
+    gl = require_gl()
+    import cv2
+
+    from envlights import LightSet
+    from gl_helpers import ALBEDO, SPHERES_CAM, camera_rays, grey_map
+
+    d = np.array([0.5, 0.6, 0.35]) / np.linalg.norm([0.5, 0.6, 0.35])
+    r = np.radians(radius_deg)
+    # the strong light and a powerless weak one (soft shadows are the weak lights' option)
+    lights = LightSet(np.vstack([d, d]), np.array([[2.0, 2.0, 2.0], [0.0, 0.0, 0.0]]),
+                      np.array([2 * np.pi * (1 - np.cos(r)), 0.0]))
+    cam = SPHERES_CAM
+    o = np.asarray(cam.origin, float)
+    rays = camera_rays(cam)
+    p = o + (-o[1] / np.where(rays[..., 1] < 0, rays[..., 1], -1))[..., None] * rays
+    true = _disk_visibility(p, d, r)
+    err = {}
+    for mode in ("soft", "nearest"):
+        ren = gl.Renderer(gl.builtin_scene("spheres"), cam, weak_shadows=mode, shadow_size=256)
+        ren.set_envmap(grey_map())
+        ren.set_lights(lights, strong=1)
+        vis = ren.render()[..., 1] / (ALBEDO / np.pi * 2.0 * d[1])     # the plane's unshadowed radiance
+        plane = cv2.erode((ren.ids == 1).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        ren.release()
+        penumbra = plane & (rays[..., 1] < 0) & (true > 0.05) & (true < 0.95)
+        assert penumbra.sum() > 20
+        err[mode] = float(np.abs(vis - true)[penumbra].mean())
+    assert err["soft"] < 0.5 * err["nearest"], err
 
 
 # ------------------------------------------------------------------------------------------------ silhouettes
-def _contour_dips(value, labels, drop=0.2) -> int:
-    """Contour pixels of each object (label > 1: an object pixel with a 4-neighbour of another label) whose value
-    is below ``(1 - drop)`` times that of every contour pixel of the object among its 8 neighbours (at least 2)."""
-    h, w = labels.shape
-    count = 0
-    for k in np.unique(labels[labels > 1]):
-        m = labels == k
-        pad = np.pad(m, 1)
-        contour = m & ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
-        for i, j in zip(*np.nonzero(contour)):
-            a, b = slice(max(i - 1, 0), i + 2), slice(max(j - 1, 0), j + 2)
-            nb = value[a, b][contour[a, b]]
-            nb = np.delete(nb, np.flatnonzero((np.argwhere(contour[a, b]) == [i - a.start, j - b.start]).all(1)))
-            if len(nb) >= 2 and value[i, j] < (1 - drop) * nb.min():
-                count += 1
-    return count
-
-
 @pytest.mark.parametrize("bias, specks, mode", [(None, False, "nearest"), (None, False, "soft"),
                                                ((0.0, 0.0), True, "nearest")])
 def test_no_dark_specks_on_the_silhouettes_of_the_demo_scene(bias, specks, mode):
-    """The demo scene (the built-in spheres, 216 lights of the shipped city map, every one with a shadow map): along
-    each sphere's silhouette no pixel's shadow visibility (shadowed / unshadowed radiance of the same lights) dips
-    20 % below both of its neighbours along the silhouette; nor with 72 + 5000 lights and soft weak shadows (the
-    render command's default). With no shadow bias the test sees the specks."""
-    gl = require_gl()
+    """The demo scene (the built-in spheres, 216 lights of the shipped city map, every one with a shadow map; and
+    72 + 5000 lights with soft weak shadows, the render command's default), 160 x 120, one sample a pixel: no
+    pixel of a sphere's silhouette is darker than both its neighbours along the silhouette
+    (:func:`envlights.bench.silhouette_specks`, the rendered luminance itself). With no shadow bias the count
+    sees the acne (10-23 at reach 1-4). Neighbours taken as the plain next outline pixels instead count 78
+    'specks' in the correct render (19 even at a 20 % drop): the staircase's different insets into the dark rim."""
+    require_gl()
     from envlights import generate_lights
+    from envlights.bench import demo_specks
     from envlights.maps import shipped_maps
     from envlights.render import Camera
 
@@ -256,24 +350,9 @@ def test_no_dark_specks_on_the_silhouettes_of_the_demo_scene(bias, specks, mode)
         lights = strong_weak(env, 72, 5000)
     else:
         lights = generate_lights(env, 216)
-    cam = Camera(width=160, height=120)
     options = {"weak_shadows": mode} if bias is None else {"bias": bias}
-    shadowed = gl.Renderer(gl.builtin_scene("spheres"), cam, **options)
-    shadowed.set_envmap(env)
-    shadowed.set_lights(lights)
-    lit = shadowed.render()
-    labels = shadowed.ids.copy()
-    open_ = gl.Renderer(gl.builtin_scene("spheres"), cam, weak_shadows="none")
-    open_.set_envmap(env)
-    open_.set_lights(lights, strong=0)
-    unshadowed = open_.render()
-    for r in (shadowed, open_):
-        r.release()
-    from envlights.colour import luminance
-    y0 = luminance(unshadowed)
-    vis = np.where(y0 > 1e-6, luminance(lit) / np.maximum(y0, 1e-6), 1.0)
-    dips = _contour_dips(vis, labels)
-    assert (dips > 0) == specks, dips
+    count = demo_specks(env, lights, Camera(width=160, height=120), **options)
+    assert (count > 0) == specks, count
 
 
 def test_shadow_catcher_ratio_is_clamped_to_0_1_and_scales_the_plate():

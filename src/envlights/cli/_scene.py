@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
 from ..errors import EnvlightsError
 from ._common import _floats3, _positive_int, _size
@@ -75,8 +74,10 @@ def add_scene_arguments(p: argparse.ArgumentParser, builtin: bool = True, env_he
     q.add_argument("--exposure", type=_finite, default=None, metavar="EV",
                    help="PNG/MP4 exposure in stops: the linear radiance times 2**EV, then the ACES filmic curve "
                         "(Narkowicz 2015) and the sRGB transfer function. Default: log2(0.18 / Y_med), Y_med the "
-                        "solid-angle-weighted median luminance of --env (envlights.colour.default_exposure), one "
-                        "exposure for plate, render, composite and every frame. EXR output stays linear")
+                        "solid-angle-weighted median luminance of --env, at most the EV at which a white "
+                        "Lambertian surface facing the map's brightest light just reaches white "
+                        "(envlights.colour.default_exposure), one exposure for plate, render, composite and every "
+                        "frame. EXR output stays linear")
 
 
 def _finite(text: str) -> float:
@@ -103,6 +104,8 @@ def picture_exposure(args, env, lights=None) -> float:
 
 
 def load_env(args):
+    from pathlib import Path
+
     if args.env is None:
         if args.lights is None:
             raise EnvlightsError("--env MAP is needed (the lights are made from it), or --lights FILE")
@@ -207,6 +210,8 @@ def _split(args, env):
 
 def scene_cuts(args, env):
     """The :class:`~envlights.lights.CutSet` of ``--cuts`` (None without it); made or read once per command."""
+    from pathlib import Path
+
     spec = getattr(args, "cuts", None)
     if spec is None:
         return None
@@ -294,6 +299,8 @@ def write_png_pixels(path: str, pixels) -> None:
 def write_image(path: str, rgb, ev: float = 0.0) -> None:
     """Linear EXR, or PNG tone-mapped at exposure ``ev`` (stops, :func:`png_pixels`), through the atomic output
     path."""
+    from pathlib import Path
+
     if Path(path).suffix.lower() == ".exr":
         from ..io import write_exr
 
