@@ -5,7 +5,7 @@ import pytest
 
 from envlights.metrics import lasting_scores, lasting_truth
 from envlights.temporal import DEFAULT_METHOD, LightStream, SteadyLights, default_filter, moved_share
-from envlights.temporal._steady import ACCELERATION, SPEED
+from envlights.temporal._steady import ENERGETIC, SPEED
 from envlights.video import ChangeSource
 
 N = 16
@@ -49,8 +49,9 @@ def test_moved_share_sees_motion_not_gain_or_dimming():
 
 def test_a_sun_crossing_the_sky_is_followed_within_a_few_frames(sun):
     """The lights start to follow within 3 frames (the moved share passes its threshold once the sun has crossed
-    part of a block) and, once up to speed (0.4 / ACCELERATION = 4 frames more), a light stays within 5.6 degrees
-    of the sun (one pixel of the 64 x 32 frame: the sun's energy is resolved no finer); the error stays within 1.5 x that of warm-started accurate, as the issue's floor says."""
+    part of a block) and from frame 10 on a light stays within 5.6 degrees of the sun (one pixel of the 64 x 32
+    frame: the sun's energy is resolved no finer); the error stays within 1.5 x that of warm-started accurate, as
+    the issue's floor says."""
     sets = _run(sun)
     d = np.array([s.directions for s in sets])
     moving = np.flatnonzero(_angles(d[1:], d[:-1]).max(axis=1) > 0)
@@ -64,15 +65,19 @@ def test_a_sun_crossing_the_sky_is_followed_within_a_few_frames(sun):
     assert steady["error"] <= 1.5 * acc["error"] and stable["error"] > 3 * acc["error"]
 
 
-def test_no_light_jumps_or_starts_at_once(sun):
-    """Every light's move is at most SPEED degrees a frame and at most ACCELERATION degrees more than its last
-    (the acceleration limit; rounding aside): a light that carries energy never jumps, even when it starts."""
+def test_no_light_jumps(sun):
+    """Every light's move is at most SPEED degrees a frame (rounding aside), those that carry energy (at least
+    ENERGETIC of the set's luminance) included; the lamp moves no light at all."""
     for video in (sun, list(ChangeSource("pan", frames=80, duration=40, width=64)),
                   list(ChangeSource("lamp-switch", frames=60, period=20, power=4.0, width=64))):
-        d = np.array([s.directions for s in _run(video)])
+        sets = _run(video)
+        d = np.array([s.directions for s in sets])
+        y = np.array([np.maximum(s.luminance, 0.0) for s in sets])
+        share = y / y.sum(axis=1, keepdims=True)
         step = _angles(d[1:], d[:-1])
         assert step.max() <= SPEED + 1e-6
-        assert np.diff(step, axis=0).max(initial=0.0) <= ACCELERATION + 1e-4
+        assert np.where(share[:-1] >= ENERGETIC, step, 0.0).max() > 0 or video is not sun
+    assert step.max() == 0.0                                                     # the lamp moved no light
 
 
 def test_a_sixty_frame_occluder_moves_no_light():

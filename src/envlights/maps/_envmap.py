@@ -118,6 +118,9 @@ class EnvMap:
         # once (a map at working size needs them for its total), so that every frame of a video holds the same array
         if self.shape[0] * self.shape[1] <= self.WORKING_PIXELS:
             self.solid_angles  # noqa: B018 -- computed for the cache
+            self.directions  # noqa: B018 -- likewise: every frame made from this one shares them
+        for key in ("_subsample_cache", "_lloyd_cache"):      # one dict that every derived frame fills
+            self.__dict__.setdefault(key, {})
         for key in _GEOMETRY + ("source_shape",):
             if key in self.__dict__:
                 out.__dict__[key] = self.__dict__[key]

@@ -16,8 +16,8 @@ from ._filters import FIR_TAPS, IIR_A, IIR_B, FIRFilter, IIRFilter, LightFilter,
 from ._stream import ADAPTIVE, DEFAULT_METHOD, POWERS, LightStream, cell_powers, default_filter
 from ._table import DEFAULT_FILTER, FILTER_CLASSES, FILTERS, make_filter
 from ._stable import STABLE_KEYS, STABLE_WIDTH, StableLights
-from ._steady import STEADY_WIDTH, SteadyLights, moved_share
+from ._steady import ENERGETIC, SteadyLights, moved_share
 from ._tracking import STREAM_METHODS, Tracker, match_to, reorder
 
-__all__ = ["SteadyLights", "STEADY_WIDTH", "moved_share", "StableLights", "STABLE_KEYS", "STABLE_WIDTH", "DEFAULT_METHOD", "default_filter", "STREAM_METHODS", "LightStream", "POWERS", "ADAPTIVE", "cell_powers", "OneEuroFilter", "KalmanFilter", "Tracker", "match_to", "reorder", "LightFilter", "NoFilter", "FIRFilter", "IIRFilter",
+__all__ = ["SteadyLights", "ENERGETIC", "moved_share", "StableLights", "STABLE_KEYS", "STABLE_WIDTH", "DEFAULT_METHOD", "default_filter", "STREAM_METHODS", "LightStream", "POWERS", "ADAPTIVE", "cell_powers", "OneEuroFilter", "KalmanFilter", "Tracker", "match_to", "reorder", "LightFilter", "NoFilter", "FIRFilter", "IIRFilter",
            "FIR_TAPS", "IIR_A", "IIR_B", "FILTERS", "FILTER_CLASSES", "DEFAULT_FILTER", "make_filter"]

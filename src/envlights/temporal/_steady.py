@@ -13,17 +13,20 @@ one frame. Steady lights keep the directions still until the map's energy has *m
   following. Camera noise of sigma a pixel gives about 0.56 sigma / sqrt(pixels a block), 0.001-0.003 for 1-2 %
   at the 16 or more pixels a block holds (:data:`MOTION_PIXELS`); a sun moving 0.2 degrees, or
   the camera turning 1 degree, gives 0.01 or more.
-* **Following.** While following, each frame runs one Lloyd step of ``accurate`` warm-started from the current
-  lights, and each light moves towards its step with an acceleration limit (:data:`ACCELERATION` degrees a frame
-  more than its last move, at most :data:`SPEED` degrees a frame): no light that carries energy ever jumps, and a
-  light that starts to move does so smoothly (a light that catches up at once makes its shadow jump). The
-  following ends when no light's step exceeds :data:`SETTLE` degrees for :data:`SETTLE_FRAMES` frames; that
-  frame becomes the anchor.
-* **Powers** every frame, as stable lights make them: the soft Voronoi cells of the lights (a band of
-  :data:`STEADY_WIDTH` degrees), then the smooth degree-2 power fit of ``accurate`` to the frame's irradiance on
-  128 normals, here the point rule over the blocks' *first moments* ``sum_p Y_p omega_p w_p`` (exact for every
-  block on one side of a normal's horizon), energy kept exactly. A lamp switching, a person passing, noise and
-  exposure reach the powers at once and move no light.
+* **Following.** While following, each frame runs :data:`ITERATIONS` Lloyd iterations of ``accurate``
+  warm-started from the current lights, as warm-started ``accurate`` does, so every light stays at the
+  luminance centroid of its Voronoi cell and a source keeps its light (a light that lags behind its source lets
+  the source's energy pass to a neighbour, and its shadow with it). A light moves at most :data:`SPEED`
+  degrees a frame: no light ever jumps. Where no light was held back, the frame's set is warm-started
+  ``accurate``'s own, its power fit included. The following ends when no light carrying at least
+  :data:`ENERGETIC` of the set's luminance proposes more than :data:`SETTLE` degrees for
+  :data:`SETTLE_FRAMES` frames; that frame becomes the anchor.
+* **Powers** of a still frame (or one where a light was held back) as ``accurate`` makes them: each light's
+  Voronoi cell over the frame's pixels (the cells are kept while the lights stand still), then the smooth
+  degree-2 power fit to the frame's exact irradiance (the clamped-cosine point rule over the pixels, on
+  :data:`FIT_NORMALS` normals, luminance: a third of the work of ``accurate``'s fit on 512 normals per
+  channel), energy kept exactly. A lamp switching, a person passing, noise and exposure reach
+  the powers at once and move no light.
 
 Measured on the lasting-change sequences of ``envlights bench video`` (README and docs/guide/temporal.md).
 
@@ -41,25 +44,27 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..colour import LUMINANCE
-from ..lights import LightSet, accurate, fit_powers, fitting_normals
+from ..lights import LightSet, accurate, fit_powers, fitting_normals, nearest
 from ..sphere import direction_to_latlong
-from ._powers import block_energies, block_geometry, scaled_to, soft_cell_powers
 
 #: Share of the frame's energy that must have moved (balanced loss and gain) since the anchor to follow.
 MOVED = 0.005
-#: Degrees a frame a light may move faster than it did the frame before, and the most it moves in a frame.
-ACCELERATION = 0.1
+#: Lloyd iterations a following frame (those of warm-started ``accurate``).
+ITERATIONS = 3
+#: Share of the set's luminance from which a light counts as energetic (the settle test watches those).
+ENERGETIC = 0.01
+#: The most degrees a light moves in a frame.
 SPEED = 2.0
-#: A following ends after ``SETTLE_FRAMES`` frames in which no Lloyd step proposes more than ``SETTLE`` degrees.
+#: A following ends after ``SETTLE_FRAMES`` frames in which no energetic light's Lloyd step exceeds ``SETTLE``
+#: degrees.
 SETTLE = 0.05
 SETTLE_FRAMES = 5
-#: Degrees: the soft band of the power cells (narrow: the lights follow the sources, so a source stays in its
-#: light's cell; a wide band spreads a sun over its neighbours and costs accuracy).
-STEADY_WIDTH = 2.0
 #: Coarse blocks of the motion test, in latitude x longitude of the block centres (at most), and the fewest
 #: pixels a coarse block holds on average (a small frame gets fewer blocks).
 MOTION_GRID = (32, 64)
 MOTION_PIXELS = 16
+#: Normals of the power fit.
+FIT_NORMALS = 128
 
 
 def moved_share(anchor, current) -> float:
@@ -79,13 +84,34 @@ def moved_share(anchor, current) -> float:
 
 @dataclass
 class _Geometry:
-    """What a map geometry gives the steady lights: the coarse block of each power block, the first-moment
-    weights ``omega_p w_p`` of the lit pixels and their block index."""
+    """What a map geometry gives the steady lights: the lit pixels, their directions and solid angles, the coarse
+    block of each (motion test) and the clamped-cosine weights ``max(0, n . w_p) omega_p`` of the fit normals."""
 
     key: tuple
+    lit: np.ndarray
+    directions: np.ndarray
+    solid_angle: np.ndarray
     coarse: np.ndarray
     n_coarse: int
-    moment: np.ndarray
+    cosine: np.ndarray
+
+
+def _geometry(envmap, normals) -> _Geometry:
+    sa = envmap.solid_angles.ravel()
+    lit = np.flatnonzero(sa > 0)
+    d = envmap.directions.reshape(-1, 3)[lit]
+    u, v = direction_to_latlong(d)
+    # at least MOTION_PIXELS pixels a coarse block: the moved share of camera noise alone is about
+    # 0.56 sigma / sqrt(pixels a block) (half the mean |difference| of two noisy blocks), so that 1 % to 3 % of
+    # noise a pixel stays under MOVED
+    rows = int(np.clip(np.sqrt(len(lit) / MOTION_PIXELS / 2.0), 2, MOTION_GRID[0]))
+    cols = 2 * rows
+    cell = np.minimum((v * rows).astype(np.int64), rows - 1) * cols + np.minimum((u * cols).astype(np.int64),
+                                                                               cols - 1)
+    _, coarse = np.unique(cell, return_inverse=True)
+    cosine = np.maximum(normals.astype(np.float32) @ d.T.astype(np.float32), 0.0) * sa[lit].astype(np.float32)
+    key = (envmap.projection, envmap.shape, envmap.rotation.tobytes())
+    return _Geometry(key, lit, d, sa[lit], coarse, int(coarse.max()) + 1, cosine)
 
 
 class SteadyLights:
@@ -97,89 +123,85 @@ class SteadyLights:
         Lights a frame.
     moved : float
         Share of the energy that must have moved to start following (default :data:`MOVED`).
-    acceleration, speed : float
-        Degrees a frame (default :data:`ACCELERATION`, :data:`SPEED`).
-    width : float
-        Degrees: the soft band of the power cells (default :data:`STEADY_WIDTH`).
+    speed : float
+        Degrees a frame a light may move at most (default :data:`SPEED`).
     iterations : int
-        Lloyd iterations of a following frame's step (default 1).
+        Lloyd iterations a following frame (default :data:`ITERATIONS`).
+    energetic : float
+        Share of the luminance from which a light's proposed move keeps the following on (default
+        :data:`ENERGETIC`).
     """
 
-    def __init__(self, n: int, moved: float = MOVED, acceleration: float = ACCELERATION, speed: float = SPEED,
-                 width: float = STEADY_WIDTH, iterations: int = 1):
+    def __init__(self, n: int, moved: float = MOVED, speed: float = SPEED, iterations: int = ITERATIONS,
+                 energetic: float = ENERGETIC):
         self.n = int(n)
+        self.moved, self.energetic = float(moved), float(energetic)
+        self.speed = np.radians(float(speed))
         self.iterations = int(iterations)
-        self.moved, self.width = float(moved), float(width)
-        self.acceleration, self.speed = np.radians(float(acceleration)), np.radians(float(speed))
-        self._normals = fitting_normals(128)
+        self._normals = fitting_normals(FIT_NORMALS)
         self.directions = None
         self.following = False
-        self._velocity = np.zeros(self.n)
+        self._share = None
         self._anchor = None
         self._quiet = 0
         self._geometry = None
+        self._cells = None
+        self._held = None
 
     def _geometry_of(self, envmap) -> _Geometry:
-        lit, inverse, nb, sa_lit, centre, _ = block_geometry(envmap)
         key = (envmap.projection, envmap.shape, envmap.rotation.tobytes())
         if self._geometry is None or self._geometry.key != key:
-            u, v = direction_to_latlong(centre)
-            # at least MOTION_PIXELS pixels a coarse block: the moved share of camera noise alone is about
-            # 0.56 sigma / sqrt(pixels a block) (half the mean |difference| of two noisy blocks), so that 1 % to
-            # 3 % of noise a pixel stays under MOVED
-            rows = int(np.clip(np.sqrt(len(lit) / MOTION_PIXELS / 2.0), 2, MOTION_GRID[0]))
-            cols = 2 * rows
-            cell = np.minimum((v * rows).astype(np.int64), rows - 1) * cols + np.minimum((u * cols).astype(np.int64),
-                                                                                       cols - 1)
-            _, coarse = np.unique(cell, return_inverse=True)
-            moment = envmap.directions.reshape(-1, 3)[lit] * sa_lit[:, None]
-            self._geometry = _Geometry(key, coarse, int(coarse.max()) + 1, moment)
+            self._geometry, self._cells = _geometry(envmap, self._normals), None
         return self._geometry
 
-    def _irradiance(self, envmap, geometry) -> np.ndarray:
-        """The frame's irradiance luminance on the fitting normals: ``sum_b max(0, n . M_b)`` over the blocks'
-        first moments ``M_b = sum_p Y_p omega_p w_p``."""
-        lit, inverse, nb, _, _, _ = block_geometry(envmap)
-        m = geometry.moment * envmap.luminance.ravel()[lit][:, None]
-        first = np.stack([np.bincount(inverse, m[:, c], nb) for c in range(3)], axis=1).astype(np.float32)
-        return np.maximum(self._normals.astype(np.float32) @ first.T, 0.0).sum(axis=1).astype(np.float64)
-
     def _step(self, envmap) -> np.ndarray:
-        """One acceleration-limited Lloyd step from the current directions; returns the proposed angles."""
-        target = accurate(envmap, self.n, init=self.directions, iterations=self.iterations,
-                          fit=False).directions
-        d = self.directions
+        """Warm Lloyd iterations from the current directions (``accurate``'s, with its powers), every light's move
+        limited to the speed; returns each energetic light's proposed angle (radians, 0 for the others)."""
+        res = accurate(envmap, self.n, init=self.directions, iterations=self.iterations)
+        target, d = res.directions, self.directions
         angle = np.arccos(np.clip(np.sum(target * d, axis=1), -1.0, 1.0))
-        limit = np.minimum(self._velocity + self.acceleration, self.speed)
-        step = np.minimum(angle, limit)                  # along the great circle towards the step's target
-        perp = target - np.sum(target * d, axis=1, keepdims=True) * d
-        norm = np.linalg.norm(perp, axis=1, keepdims=True)
-        perp = np.where(norm > 0, perp / np.where(norm > 0, norm, 1.0), 0.0)
-        new = np.where((norm > 0) & (step[:, None] < angle[:, None]),
-                       np.cos(step)[:, None] * d + np.sin(step)[:, None] * perp, target)
-        new /= np.linalg.norm(new, axis=1, keepdims=True)
-        self._velocity = np.arccos(np.clip(np.sum(new * d, axis=1), -1.0, 1.0))
-        self.directions = new
-        return angle
+        slow = angle > self.speed                        # along the great circle towards the target
+        new = target.copy()
+        if slow.any():
+            perp = target[slow] - np.sum(target[slow] * d[slow], axis=1, keepdims=True) * d[slow]
+            perp /= np.linalg.norm(perp, axis=1, keepdims=True)
+            new[slow] = np.cos(self.speed) * d[slow] + np.sin(self.speed) * perp
+            new[slow] /= np.linalg.norm(new[slow], axis=1, keepdims=True)
+        # where no light was held back the set is warm-started accurate's own, powers and all
+        self.directions, self._cells, self._held = new, None, None if slow.any() else res
+        return np.where(self._share >= self.energetic, angle, 0.0)
+
+    def _powers(self, envmap, g: _Geometry):
+        """rgb ``(n, 3)`` and solid angle ``(n,)``: the lights' Voronoi cells over the lit pixels, then the smooth
+        power fit to the frame's exact irradiance (clamped cosine point rule) on the fit normals."""
+        if self._cells is None:
+            self._cells = nearest(g.directions, self.directions)
+        rgb = envmap.rgb.reshape(-1, 3)[g.lit].astype(np.float64) * g.solid_angle[:, None]
+        cell = np.stack([np.bincount(self._cells, rgb[:, c], self.n) for c in range(3)], axis=1)
+        sa = np.bincount(self._cells, g.solid_angle, self.n)
+        target = (g.cosine @ envmap.luminance.ravel()[g.lit].astype(np.float32)).astype(np.float64)
+        return fit_powers(self.directions, cell, envmap.total_rgb, self._normals, target), sa
 
     def __call__(self, envmap) -> LightSet:
-        centre, e_rgb, block_sa = block_energies(envmap)
-        geometry = self._geometry_of(envmap)
-        coarse = np.bincount(geometry.coarse, e_rgb @ LUMINANCE, geometry.n_coarse)
+        g = self._geometry_of(envmap)
+        y = envmap.luminance.ravel()[g.lit].astype(np.float64) * g.solid_angle
+        coarse = np.bincount(g.coarse, y, g.n_coarse)
         if self.directions is None:
-            self.directions = accurate(envmap, self.n).directions.copy()
+            self.directions, self._cells = accurate(envmap, self.n).directions.copy(), None
             self._anchor = coarse
         elif self.following:
             proposed = self._step(envmap)
             self._quiet = self._quiet + 1 if float(proposed.max()) < np.radians(SETTLE) else 0
             if self._quiet >= SETTLE_FRAMES:
                 self.following, self._anchor = False, coarse
-                self._velocity[:] = 0.0
         elif moved_share(self._anchor, coarse) > self.moved:
             self.following, self._quiet = True, 0
             self._step(envmap)
-        d = self.directions
-        rgb, sa = soft_cell_powers(centre, e_rgb, block_sa, d, width=self.width)
-        rgb = fit_powers(d, rgb, envmap.total_rgb, self._normals, self._irradiance(envmap, geometry))
-        return LightSet(d.copy(), scaled_to(rgb, envmap.total_rgb), sa, envmap.total_rgb, "steady", envmap.name,
-                        None, {"following": bool(self.following)})
+        if self._held is not None:
+            rgb, sa, self._held = self._held.rgb, self._held.solid_angle, None
+        else:
+            rgb, sa = self._powers(envmap, g)
+        lum = np.maximum(rgb @ LUMINANCE, 0.0)
+        self._share = lum / lum.sum() if lum.sum() > 0 else np.zeros(self.n)
+        return LightSet(self.directions.copy(), rgb, sa, envmap.total_rgb, "steady", envmap.name, None,
+                        {"following": bool(self.following)})
