@@ -188,3 +188,22 @@ def test_dual_fisheye_energy_matches_its_latlong_source():
     normals = np.array([[0, 1, 0], [0, -1, 0], [1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1.0]])
     e_dual, e_ll = exact_irradiance(dual, normals), exact_irradiance(ll, normals)
     assert np.abs(e_dual / e_ll - 1).max() < 0.02
+
+
+@pytest.mark.parametrize("options", [dict(), dict(supersample=2), dict(model="opencv", k="0.02,-0.003,0,0")])
+def test_fisheye_frame_of_a_uniform_sky_shows_it_in_every_pixel_with_a_solid_angle(tmp_path, options):
+    """Every pixel that covers part of the circle (a solid angle) shows the sky's radiance, the rim pixels whose
+    centre lies outside included, so the frame holds exactly the energy the map's solid angles give a uniform
+    sky (these rim pixels were black: 4e-4 of a 180-degree fish-eye's horizon lost at 960 x 960)."""
+    from envlights.io import write_exr
+    from envlights.video import SyntheticSource
+
+    write_exr(tmp_path / "one.exr", np.ones((64, 128, 3), np.float32))
+    src = SyntheticSource("static", projection="fisheye", width=96, height=96, noise=0, jitter=0, frames=1,
+                          map=str(tmp_path / "one.exr"), **options)
+    frame = next(iter(src)).envmap
+    seen = frame.solid_angles > 0
+    assert np.count_nonzero(seen & (np.hypot(*np.meshgrid(np.arange(96) + 0.5 - 48, np.arange(96) + 0.5 - 48))
+                                     > 48)) > 0          # rim pixels whose centre is outside the circle
+    np.testing.assert_allclose(frame.rgb[seen], 1.0, rtol=1e-6)
+    assert np.all(frame.rgb[~seen] == 0)

@@ -36,7 +36,7 @@ from ..io import read_hdr
 from ..maps import EnvMap, make_projection, shipped_maps
 from ..sphere import direction_to_latlong, normalize, rotation_matrix
 from ._source import Frame, FrameSource
-from ._synthetic_lens import LensResponse, camera_pose, dual_lenses, take_lens_options
+from ._synthetic_lens import LensResponse, camera_pose, dual_lenses, seen_directions, take_lens_options
 
 #: The scenes of :class:`SyntheticSource`.
 SCENES = ("static", "turn", "moving-light", "lamp", "crossfade")
@@ -234,7 +234,7 @@ class SyntheticSource(FrameSource):
         self.map_luminance = base.total_luminance           # the map's integral of luminance over the sphere (sr)
 
         y, x = np.meshgrid((np.arange(h * k) + 0.5) / k, (np.arange(w * k) + 0.5) / k, indexing="ij")
-        d, inside = self.projection.to_direction(x, y, h, w)
+        d, inside = seen_directions(self.projection, x, y, h, w, k)
         self.camera_rotation, self.start = camera_pose(label, lens_taken)     # a rig's camera: turned, late
         d = d @ self.camera_rotation.T
         self._dirs = d.reshape(-1, 3).astype(np.float32)

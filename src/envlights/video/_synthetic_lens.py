@@ -116,3 +116,33 @@ class LensResponse:
 
 
 __all__ = ["Lens", "LENS_OPTIONS", "take_lens_options", "dual_lenses", "camera_pose", "LensResponse"]
+
+
+def seen_directions(projection, x, y, height: int, width: int, k: int):
+    """Directions of the sub-pixel points ``x, y`` (``(H k, W k)``) and the mask of the points a pixel shows.
+
+    A pixel shows its sub-points where it has a solid angle (:attr:`envlights.maps.EnvMap.solid_angles`: the
+    part of its area inside the image circle); the map reads every such pixel's value as the radiance over that
+    inside part. So a rim pixel whose centre lies just outside the circle, which still covers a sliver of the
+    sky, shows the radiance of the circle's edge: the sub-points outside the circle look along the nearest
+    direction of the edge (along their own radius). Taking a rim pixel whose centre is outside as black (as the
+    frames did) lost a 180-degree fish-eye's last ring of the horizon: 4e-4 of a uniform sky's energy at
+    960 x 960, 8e-4 of courtyard's (a bright horizon).
+    """
+    from ..maps import EnvMap
+
+    d, inside = projection.to_direction(x, y, height, width)
+    if projection.kind != "fisheye":
+        return d, inside                     # a dual fish-eye's rim weighs nothing (the blend's ramp ends there)
+    area = EnvMap(np.ones((height, width, 3), np.float32), projection).solid_angles
+    seen = np.repeat(np.repeat(area > 0, k, axis=0), k, axis=1)
+    out = np.flatnonzero((seen & ~inside).ravel())
+    if len(out):
+        cx, cy, radius = projection.geometry(height, width)
+        dx, dy = x.ravel()[out] - cx, y.ravel()[out] - cy
+        s = (radius * (1.0 - 1e-9)) / np.maximum(np.hypot(dx, dy), 1e-12)
+        edge, ok = projection.to_direction(cx + dx * s, cy + dy * s, height, width)
+        flat = d.reshape(-1, 3)
+        flat[out[ok]] = edge[ok]
+        d = flat.reshape(d.shape)
+    return d, seen | inside
