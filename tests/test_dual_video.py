@@ -260,3 +260,22 @@ def test_sample_reads_a_dual_fisheye_still_with_its_calibration(tmp_path, capsys
     assert code == 0, err
     total = np.array(json.loads(out.read_text())["total_rgb"])
     assert np.allclose(total / ref.total_rgb, 1.0, atol=0.005)
+
+
+def test_find_circles_keeps_a_dark_ground(tmp_path):
+    """A scene whose ground is 3e-3 of its sky (courtyard's dark floor: 14 % of each circle, the lower rim) is
+    still two whole circles: the threshold comes from each half's dark surround, not from the sky's brightness
+    (0.5 % of the 95th percentile cut the lower rim off, and the lit region was a half disc)."""
+    from envlights.io import write_exr
+    from envlights.sphere import latlong_to_direction
+    from envlights.video import SyntheticSource, find_circles
+
+    y, x = np.meshgrid((np.arange(128) + 0.5) / 128, (np.arange(256) + 0.5) / 256, indexing="ij")
+    d = latlong_to_direction(x, y)
+    sky = np.where(d[..., 1] > 0, 1.0 + 0.5 * d[..., 0], 3e-3)
+    write_exr(tmp_path / "dark-ground.exr", np.repeat(sky[..., None], 3, axis=2).astype(np.float32))
+    src = SyntheticSource("static", projection="dual-fisheye", width=480, noise=0.01, jitter=0, frames=1,
+                          map=str(tmp_path / "dark-ground.exr"))
+    (fx, fy, fr), (bx, by, br) = find_circles(src.render(0, np.random.default_rng(0)))
+    for (cx, cy, r), x0 in (((fx, fy, fr), 120.0), ((bx, by, br), 360.0)):
+        assert abs(cx - x0) < 0.5 and abs(cy - 120.0) < 0.5 and abs(r - 120.0) < 0.5

@@ -65,10 +65,24 @@ def find_circles(rgb, threshold=None):
         cols = slice(0, half) if k == 0 else slice(half, w)
         part[:, cols] = img[:, cols]
         try:
-            out.append(find_image_circle(part, threshold))
+            out.append(find_image_circle(part, _half_threshold(img[:, cols]) if threshold is None else threshold))
         except EnvlightsError as exc:
             raise EnvlightsError(f"{('front (left)', 'back (right)')[k]} circle: {exc}") from None
     return tuple(out)
+
+
+def _half_threshold(half) -> float:
+    """Luminance above which a pixel of one half of a dual frame is inside its circle: four times the half's 10th
+    percentile (a half is a square about its circle: a fifth of it is the dark surround, its noise floor), and at
+    least 1e-4 of the 95th percentile of the lit pixels (a surround that is exactly black).
+
+    Not :func:`find_image_circle`'s default (0.5 % of the 95th percentile): an HDR frame's dark ground is often
+    below that (courtyard: 14 % of the front circle, its whole lower rim, so the lit region was a half disc)."""
+    lum = np.asarray(half, dtype=np.float32) @ LUMINANCE.astype(np.float32)
+    pos = lum[lum > 0]
+    if pos.size == 0:
+        raise EnvlightsError("image circle: the frame is black")
+    return max(1e-4 * float(np.percentile(pos, 95)), 4.0 * float(np.percentile(lum, 10)))
 
 
 class _Ring:
