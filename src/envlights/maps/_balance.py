@@ -20,7 +20,7 @@ import numpy as np
 from ..colour import LUMINANCE
 from ..errors import EnvlightsError
 from ..sphere import fibonacci_sphere
-from ._dual import bilinear, lens_pixel
+from ._dual import lens_pixel
 
 
 class GainSmoother:
@@ -101,16 +101,17 @@ class LensBalance:
             cols += [x, y]
         if np.count_nonzero(ok) < 16:
             return None
-        return tuple(c[ok] for c in cols)
+        order = np.argsort(np.floor(cols[1][ok]) * w + cols[0][ok], kind="stable")   # front pixels in memory order
+        xf, yf, xb, yb = (c[ok][order] for c in cols)
+        return bilinear_table(xf, yf, h, w), bilinear_table(xb, yb, h, w)
 
     def measure(self, rgb) -> float | None:
         """The back lens's gain against the front one in this frame (EV), from the overlap; None if unknown."""
         if self._pairs is None:
             return None
-        xf, yf, xb, yb = self._pairs
+        flat = np.asarray(rgb, dtype=np.float32).reshape(-1, 3)
         lum = LUMINANCE.astype(np.float32)
-        front = bilinear(rgb, xf, yf) @ lum
-        back = bilinear(rgb, xb, yb) @ lum
+        front, back = (np.einsum("kn,kn->n", flat[idx] @ lum, wts) for idx, wts in self._pairs)
         floor = 1e-6 * max(float(np.median(front)), float(np.median(back)), 1e-30)
         ok = (front > floor) & (back > floor)
         if np.count_nonzero(ok) < 16:
@@ -142,6 +143,21 @@ class LensBalance:
             else:
                 out[self._back_mask] *= g
         return out
+
+
+def bilinear_table(x, y, height: int, width: int):
+    """The four flat pixel indices ``(4, N)`` and weights ``(4, N)`` (float32) of :func:`bilinear` at pixel
+    coordinates ``x, y``: a fixed set of directions read from every frame by four gathers (the table made once
+    per calibration)."""
+    fx = np.clip(np.asarray(x, dtype=np.float64) - 0.5, 0.0, width - 1.0)
+    fy = np.clip(np.asarray(y, dtype=np.float64) - 0.5, 0.0, height - 1.0)
+    j0 = np.minimum(fx.astype(np.int64), width - 2 if width > 1 else 0)
+    i0 = np.minimum(fy.astype(np.int64), height - 2 if height > 1 else 0)
+    ax, ay = fx - j0, fy - i0
+    j1, i1 = np.minimum(j0 + 1, width - 1), np.minimum(i0 + 1, height - 1)
+    idx = np.stack([i0 * width + j0, i0 * width + j1, i1 * width + j0, i1 * width + j1])
+    wts = np.stack([(1 - ax) * (1 - ay), ax * (1 - ay), (1 - ax) * ay, ax * ay]).astype(np.float32)
+    return idx, wts
 
 
 def _lenses_and_pixels(projection, height, width):

@@ -82,6 +82,43 @@ def _geometry(envmap, max_points):
     return _GEOMETRY[key]
 
 
+@njit(cache=True)
+def _block_sums(rgb, lit, inverse, weight, nb):
+    """``out[b] = sum_{i: inverse[i] = b} rgb[lit[i]] weight[i]`` (one pass over the lit pixels, float64)."""
+    out = np.zeros((nb, 3))
+    for i in range(lit.shape[0]):
+        p, b, w = lit[i], inverse[i], weight[i]
+        for c in range(3):
+            out[b, c] += rgb[p, c] * w
+    return out
+
+
+@njit(cache=True)
+def _block_moments(rgb, lit, inverse, moment, coef, nb):
+    """``out[b] = sum_{i: inverse[i] = b} moment[i] Y(rgb[lit[i]])``, ``Y`` the luminance of weights ``coef``."""
+    out = np.zeros((nb, 3))
+    for i in range(lit.shape[0]):
+        p, b = lit[i], inverse[i]
+        y = coef[0] * rgb[p, 0] + coef[1] * rgb[p, 1] + coef[2] * rgb[p, 2]
+        for c in range(3):
+            out[b, c] += moment[i, c] * y
+    return out
+
+
+def _pixels(envmap) -> np.ndarray:
+    """The map's pixels as a C-contiguous ``(H W, 3)`` array (a view where the map's rgb already is one)."""
+    return np.ascontiguousarray(envmap.rgb).reshape(-1, 3)
+
+
+def block_moments(envmap, moment) -> np.ndarray:
+    """``(B, 3)``: per block of :func:`block_geometry`, the sum over its lit pixels of ``moment (L, 3)`` (one row
+    a lit pixel) times the pixel's luminance -- one compiled pass over the lit pixels (a video frame's cost)."""
+    from ..colour import LUMINANCE
+
+    lit, inverse, nb, _, _, _ = _geometry(envmap, 16384)
+    return _block_moments(_pixels(envmap), lit, inverse, moment, np.asarray(LUMINANCE, np.float64), nb)
+
+
 def block_geometry(envmap, max_points: int = 16384):
     """The block geometry of a map (cached per geometry): lit pixel indices, their block index, the block count,
     the lit pixels' solid angles, the blocks' solid-angle centroids ``(B, 3)`` and solid angles ``(B,)``."""
@@ -126,9 +163,7 @@ def block_energies(envmap, max_points: int = 16384):
     solid-angle centroids; cached per map geometry), energies ``integral L dw`` ``(B, 3)`` and solid angles
     ``(B,)``."""
     lit, inverse, nb, sa_lit, centre, block_sa = _geometry(envmap, max_points)
-    e = envmap.rgb.reshape(-1, 3)[lit].astype(np.float64) * sa_lit[:, None]
-    e_rgb = np.ascontiguousarray(np.stack([np.bincount(inverse, e[:, c], nb) for c in range(3)], axis=1))
-    return centre, e_rgb, block_sa
+    return centre, _block_sums(_pixels(envmap), lit, inverse, sa_lit, nb), block_sa
 
 
 def soft_cell_powers(centre, e_rgb, block_sa, directions, width: float = 2.0):

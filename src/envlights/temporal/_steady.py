@@ -43,7 +43,7 @@ import numpy as np
 from ..colour import LUMINANCE
 from ..lights import LightSet, accurate, fit_powers, fitting_normals
 from ..sphere import direction_to_latlong
-from ._powers import block_energies, block_geometry, scaled_to, soft_cell_powers
+from ._powers import block_energies, block_geometry, block_moments, scaled_to, soft_cell_powers
 
 #: Share of the frame's energy that must have moved (balanced loss and gain) since the anchor to follow.
 MOVED = 0.005
@@ -139,9 +139,7 @@ class SteadyLights:
     def _irradiance(self, envmap, geometry) -> np.ndarray:
         """The frame's irradiance luminance on the fitting normals: ``sum_b max(0, n . M_b)`` over the blocks'
         first moments ``M_b = sum_p Y_p omega_p w_p``."""
-        lit, inverse, nb, _, _, _ = block_geometry(envmap)
-        m = geometry.moment * envmap.luminance.ravel()[lit][:, None]
-        first = np.stack([np.bincount(inverse, m[:, c], nb) for c in range(3)], axis=1).astype(np.float32)
+        first = block_moments(envmap, geometry.moment).astype(np.float32)
         return np.maximum(self._normals.astype(np.float32) @ first.T, 0.0).sum(axis=1).astype(np.float64)
 
     def _step(self, envmap) -> np.ndarray:
