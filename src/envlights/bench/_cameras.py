@@ -68,7 +68,19 @@ def _error(lights, normals, truth):
 
 
 def irradiance_rows(paths, counts=(64, 256), normals=500, progress=print) -> list[dict]:
-    """Dual fish-eye vs lat-long and single fish-eye vs upper half, per map and light count."""
+    """Dual fish-eye vs lat-long and single fish-eye vs upper half, per map and light count.
+
+    Errors are relative RMS of the irradiance luminance on ``normals`` Fibonacci normals. ``camera``: the camera's
+    lights against the exact irradiance of the (noise-free) lat-long the frame was made from; ``latlong``: the
+    lat-long's own lights against it; ``ratio`` the issue's floor as written. A camera's error has two parts:
+    what its 1 % noise a pixel did to the frame itself (``frame``: the frame's exact irradiance, no lights, against
+    the truth -- on a small sun's few pixels the noise moves its energy by more than 256 lights' own error, and no
+    light set can take out what the pixels do not hold), and what the camera path adds (``own``: the lights
+    against the frame's exact irradiance; ``path_ratio`` = own / latlong). ``noisy``: the lat-long's lights when
+    its pixels get the same 1 % noise (one draw, as the frame's).
+    """
+    from ..video import camera_noise
+
     nrm = fibonacci_sphere(normals)
     rows, dual_geometry, fish_geometry = [], None, None
     for path in paths:
@@ -78,6 +90,7 @@ def irradiance_rows(paths, counts=(64, 256), normals=500, progress=print) -> lis
         frame = dual_geometry.with_rgb(LensBalance(src.projection, *rgb.shape[:2])(rgb))
         ll = src.source_map()
         truth = exact_irradiance(ll, nrm)
+        ll_noisy = ll.with_rgb(camera_noise(ll.rgb, np.random.default_rng(7), 0.01))
         fsrc = _source(path, "fisheye", 960, 960)
         frgb = fsrc.render(0, np.random.default_rng(2))
         fish_geometry = fish_geometry.with_rgb(frgb) if fish_geometry is not None else EnvMap(frgb, fsrc.projection)
@@ -86,18 +99,31 @@ def irradiance_rows(paths, counts=(64, 256), normals=500, progress=print) -> lis
         upper[up.shape[0] // 2:] = 0.0
         upper_map = EnvMap(upper, name="upper")
         up_truth = exact_irradiance(upper_map, nrm)
+        upper_noisy = upper_map.with_rgb(camera_noise(upper, np.random.default_rng(8), 0.01))
+        own = {"dual": exact_irradiance(frame, nrm), "fish": exact_irradiance(fish_geometry, nrm)}
+        frames = {"dual": _rel(own["dual"], truth), "fish": _rel(own["fish"], up_truth)}
         for n in counts:
-            e_ll = _error(generate_lights(ll, n), nrm, truth)
-            e_dual = _error(generate_lights(frame, n), nrm, truth)
-            e_up = _error(generate_lights(upper_map, n), nrm, up_truth)
-            e_fish = _error(generate_lights(fish_geometry, n), nrm, up_truth)
-            for what, a, b in (("dual fish-eye 1920x960 vs lat-long", e_dual, e_ll),
-                               ("fish-eye 960x960 vs upper half", e_fish, e_up)):
+            lights = {"dual": generate_lights(frame, n), "fish": generate_lights(fish_geometry, n)}
+            e = {"ll": _error(generate_lights(ll, n), nrm, truth),
+                 "ll_noisy": _error(generate_lights(ll_noisy, n), nrm, truth),
+                 "dual": _error(lights["dual"], nrm, truth), "dual_own": _error(lights["dual"], nrm, own["dual"]),
+                 "up": _error(generate_lights(upper_map, n), nrm, up_truth),
+                 "up_noisy": _error(generate_lights(upper_noisy, n), nrm, up_truth),
+                 "fish": _error(lights["fish"], nrm, up_truth), "fish_own": _error(lights["fish"], nrm, own["fish"])}
+            for what, cam, base in (("dual fish-eye 1920x960 vs lat-long", "dual", "ll"),
+                                    ("fish-eye 960x960 vs upper half", "fish", "up")):
+                a, b = e[cam], e[base]
                 rows.append(dict(map=Path(path).stem, tuned=Path(path).name in TUNED, what=what, n=n, camera=a,
-                                 latlong=b, ratio=a / b, ok=a / b <= RATIO_FLOOR))
-            progress(f"  {Path(path).stem} n={n}: dual {e_dual:.5f} / lat-long {e_ll:.5f}, fish-eye {e_fish:.5f} "
-                     f"/ upper half {e_up:.5f}")
+                                 latlong=b, ratio=a / b, ok=a / b <= RATIO_FLOOR, own=e[cam + "_own"],
+                                 path_ratio=e[cam + "_own"] / b, path_ok=e[cam + "_own"] / b <= RATIO_FLOOR,
+                                 frame=frames[cam], noisy=e[base + "_noisy"]))
+            progress(f"  {Path(path).stem} n={n}: " + ", ".join(f"{k} {v:.5f}" for k, v in e.items()))
     return rows
+
+
+def _rel(irradiance, truth) -> float:
+    """Relative RMS of the luminance of one irradiance against another."""
+    return relative_rms(luminance(irradiance), luminance(truth))
 
 
 def seam_row() -> dict:
@@ -257,11 +283,13 @@ def cameras_bench(folder=None, quick: bool = False, progress=print, parts=PARTS,
 
 def format_cameras(res) -> str:
     ok = lambda v: "PASS" if v else "FAIL"  # noqa: E731
-    lines = ["| map | tuned on | comparison | n | camera E | lat-long E | ratio (<= 1.1) | |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| map | tuned on | comparison | n | camera E | lat-long E | ratio (<= 1.1) | | camera vs its own "
+             "frame | path ratio (<= 1.1) | | frame's own E (noise, no lights) | lat-long E, same noise |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res.get("irradiance", []):
         lines.append(f"| {r['map']} | {'yes' if r['tuned'] else 'no'} | {r['what']} | {r['n']} | {r['camera']:.5f} | "
-                     f"{r['latlong']:.5f} | {r['ratio']:.3f} | {ok(r['ok'])} |")
+                     f"{r['latlong']:.5f} | {r['ratio']:.3f} | {ok(r['ok'])} | {r['own']:.5f} | "
+                     f"{r['path_ratio']:.3f} | {ok(r['path_ok'])} | {r['frame']:.5f} | {r['noisy']:.5f} |")
     lines += ["", "| floor | measured | |", "|---|---|---|"]
     s = res.get("seam")
     if s:

@@ -25,7 +25,7 @@ from ._open import open_source
 from ._preview import PreviewWriter, pick_codec
 from ._rig import FILLS, RigSource, brightness_offset, load_rig
 from ._source import Frame, FrameSource
-from ._synthetic import SCENES, SyntheticSource
+from ._synthetic import SCENES, SyntheticSource, camera_noise
 from ._synthetic_spec import parse_synthetic
 from ._transfer import PRIMARIES, TRANSFERS, to_linear, ycbcr_to_rgb
 
@@ -35,4 +35,4 @@ __all__ = ["list_frames", "pick_codec", "Frame", "FrameSource", "open_source", "
            "FIELDS", "load_calibration", "save_calibration", "parse_calibration", "check_response",
            "find_image_circle", "calibrate_response", "merge_exposures", "scale_from_luminance", "TRANSFERS",
            "PRIMARIES", "to_linear", "ycbcr_to_rgb", "calibrate_dual", "find_circles", "DualCalibration",
-           "RigSource", "load_rig", "brightness_offset", "FILLS"]
+           "RigSource", "load_rig", "brightness_offset", "FILLS", "camera_noise"]
