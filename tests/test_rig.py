@@ -109,3 +109,56 @@ def test_bad_rig_files_get_one_line_errors(tmp_path, capsys, cameras, message):
     code, out, err = _run(["video", "--rig", rig, "-o", tmp_path / "o.jsonl"], capsys)
     assert code == 2 and err.count("\n") == 1 and message in err and "Traceback" not in err
     assert not (tmp_path / "o.jsonl").exists()
+
+
+def _timed_video(path, frames, fps, tags, stream_tags=None):
+    """A small video file of ``frames`` (float RGB pictures, written as 8-bit sRGB codes) with metadata tags."""
+    from fractions import Fraction
+
+    from video_helpers import _av
+
+    av = _av()
+    c = av.open(str(path), "w")
+    c.metadata.update(tags)
+    s = c.add_stream("ffv1" if str(path).endswith(".mkv") else "mpeg4", rate=fps)
+    s.width, s.height, s.pix_fmt = frames[0].shape[1], frames[0].shape[0], "yuv420p"
+    s.codec_context.color_trc = 13                          # sRGB
+    s.metadata.update(stream_tags or {})
+    for i, rgb in enumerate(frames):
+        codes = (np.clip(rgb, 0, 1) ** (1 / 2.2) * 255).astype(np.uint8)
+        f = av.VideoFrame.from_ndarray(codes, format="rgb24").reformat(format="yuv420p")
+        f.pts, f.time_base = i, Fraction(1, fps)
+        for p in s.encode(f):
+            c.mux(p)
+    for p in s.encode():
+        c.mux(p)
+    c.close()
+
+
+@pytest.mark.parametrize("ext, kind", [("mov", "timecode"), ("mkv", "timecode"), ("mkv", "creation_time")])
+def test_capture_times_in_the_files_sync_the_cameras(tmp_path, capsys, ext, kind):
+    """Two cameras whose files carry capture times -- a SMPTE timecode (MOV's tmcd track, Matroska's tag) or a
+    creation time with microseconds -- 7 frames apart at 24 frames/s, and whose pictures never change (so the
+    content cannot sync them): the offset comes from the files' metadata, and the output says which clock."""
+    frames = [np.full((32, 64, 3), 0.4, np.float32)] * 12
+    if kind == "timecode":
+        tags = [({}, {"timecode": "10:20:30:05"}), ({}, {"timecode": "10:20:30:12"})]
+    else:
+        tags = [({"creation_time": "2026-12-22T04:00:01.125000Z"}, {}),
+                ({"creation_time": "2026-12-22T04:00:01.416667Z"}, {})]        # 0.291667 s = 7 frames later
+    for name, (ctags, stags) in zip(("a", "b"), tags):
+        _timed_video(tmp_path / f"{name}.{ext}", frames, 24, ctags, stags)
+    rig = _rig(tmp_path, [{"name": "a", "source": f"a.{ext}"}, {"name": "b", "source": f"b.{ext}"}])
+    src = _quiet(RigSource, rig, width=64, transfer="srgb")
+    assert src.offsets == [0, 7]
+    assert src.metadata["rig"]["sync"] == "timestamps" and src.metadata["rig"]["clocks"] == [kind, kind]
+
+
+def test_whole_second_creation_times_are_not_used_to_sync(tmp_path):
+    """MOV keeps a creation time to the second: too coarse to sync frames, so the content is used instead."""
+    frames = [np.full((32, 64, 3), 0.4, np.float32)] * 12
+    for name in ("a", "b"):
+        _timed_video(tmp_path / f"{name}.mov", frames, 24, {"creation_time": "2026-12-22T04:00:01.500000Z"})
+    rig = _rig(tmp_path, [{"name": "a", "source": "a.mov"}, {"name": "b", "source": "b.mov"}])
+    src = _quiet(RigSource, rig, width=64, transfer="srgb")
+    assert src.metadata["rig"]["sync"] == "content" and src.metadata["rig"]["clocks"] == [None, None]

@@ -61,7 +61,8 @@ def add_parser(sub) -> None:
                    help="a frame that cannot be read: skip it with a warning (default) or stop")
     g.add_argument("--frames", type=_positive_int, metavar="N", help="stop after N frames of the source")
     g.add_argument("--rig", metavar="RIG.json", help="several cameras merged into one sphere a frame (each camera's "
-                   "source, calibration, rotation; synced by their start times, else by brightness changes)")
+                   "source, calibration, rotation; synced by their start times, else by the files' timecodes or creation "
+                   "times, else by brightness changes)")
     g.add_argument("--fill", choices=("black", "mirror-ground", "constant"),
                    help="--rig: what the sphere no camera sees gets (default: the rig file's, else black)")
     s.add_argument("-o", "--output", required=True, help="JSON Lines file to write (one light set a line)")
@@ -216,5 +217,6 @@ def _rig_line(source) -> str:
     rig = getattr(source, "metadata", {}).get("rig")
     if not rig:
         return ""
-    return (f"; rig offsets {dict(zip(rig['cameras'], rig['offsets']))} frames (by {rig['sync']}), fill "
+    by = rig["sync"] if rig["sync"] != "timestamps" else f"timestamps: {rig['clocks'][0]}"
+    return (f"; rig offsets {dict(zip(rig['cameras'], rig['offsets']))} frames (by {by}), fill "
             f"{rig['fill']}, unseen {100 * rig.get('unseen', 0):.2f} %")

@@ -82,6 +82,46 @@ def _frame_values(frame):
     return "ycbcr", (planes, bits, full, *kr_kb), tags
 
 
+def _tag(container, stream, key):
+    """A metadata tag of the stream or else the container, any case (Matroska writes ``TIMECODE``)."""
+    for tags in (stream.metadata, container.metadata):
+        for k, v in tags.items():
+            if k.lower() == key:
+                return str(v)
+    return None
+
+
+def capture_time(container, stream, fps: float) -> tuple[float | None, str | None]:
+    """The capture time of a video's first frame and its clock, from the file's metadata, else ``(None, None)``.
+
+    * a SMPTE ``timecode`` tag (MOV/MP4's tmcd track, Matroska's TIMECODE tag: ``HH:MM:SS:FF``, ``;`` for
+      drop-frame, read as if non-drop): ``(HH 3600 + MM 60 + SS + FF / round(fps))`` seconds of the day, frame-exact;
+    * else a ``creation_time`` with a fraction of a second (ISO 8601; Matroska keeps microseconds) plus the first
+      frame's presentation time (``start_time time_base``): POSIX seconds. A creation time in whole seconds (MOV and
+      MP4 keep no more) is not used: it would sync to a second, tens of frames.
+    """
+    import re
+    from datetime import datetime
+
+    code = _tag(container, stream, "timecode")
+    if code is not None:
+        m = re.fullmatch(r"\s*(\d{1,2}):(\d{2}):(\d{2})[:;.,](\d{1,3})\s*", code)
+        if m and fps > 0:
+            h, mi, sec, ff = (int(g) for g in m.groups())
+            return h * 3600.0 + mi * 60.0 + sec + ff / max(1, round(fps)), "timecode"
+    made = _tag(container, stream, "creation_time")
+    if made is not None:
+        try:
+            when = datetime.fromisoformat(made.strip().replace("Z", "+00:00"))
+        except ValueError:
+            return None, None
+        if when.microsecond and when.tzinfo is not None:
+            first = float(stream.start_time * stream.time_base) if stream.start_time is not None and \
+                stream.time_base else 0.0
+            return when.timestamp() + first, "creation_time"
+    return None, None
+
+
 class VideoSource(FrameSource):
     """Frames of a video file decoded to linear light.
 
@@ -149,6 +189,7 @@ class VideoSource(FrameSource):
             else:
                 seconds = (self._container.duration or 0) / 1e6     # microseconds (AV_TIME_BASE)
             self.length = int(round(seconds * self.stream_fps)) or None
+        self.capture_start, self.capture_clock = capture_time(self._container, stream, self.fps)
         self._stream = stream
         self._conversion = None
         self._iterated = False

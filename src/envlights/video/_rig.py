@@ -176,9 +176,13 @@ class RigSource(FrameSource):
                                      f"frames/s, camera '{self.rig['cameras'][0]['name']}' at {rates[0]:g}: a rig's "
                                      f"cameras must share one frame rate")
         self.fps = rates[0]
-        starts = [cam["start"] for cam in self.rig["cameras"]]
-        if all(s is not None for s in starts):
-            offsets = [int(round((s - starts[0]) * self.fps)) for s in starts]
+        # capture times: the rig file's 'start', else the file's own (timecode, creation time); used when every
+        # camera has one on the same clock
+        clocks = [("rig file", cam["start"]) if cam["start"] is not None else (s.capture_clock, s.capture_start)
+                  for cam, s in zip(self.rig["cameras"], sources)]
+        starts = [t for _, t in clocks]
+        if all(t is not None for t in starts) and len({c for c, _ in clocks}) == 1:
+            offsets = [int(round((t - starts[0]) * self.fps)) for t in starts]
             sync, scores = "timestamps", None
         elif len(sources) > 1:
             signals = [[f.envmap.total_luminance for _, f in zip(range(sync_frames), s)] for s in sources]
@@ -198,7 +202,8 @@ class RigSource(FrameSource):
         self.length = None if any(n is None for n in lengths) else max(
             0, min(n - max(0, -o) for n, o in zip(lengths, offsets)) - max(0, max(offsets)))
         self.metadata = {"rig": {"cameras": [c["name"] for c in self.rig["cameras"]], "offsets": offsets,
-                                 "sync": sync, "fill": self.fill}}
+                                 "sync": sync, "fill": self.fill,
+                                 "clocks": [c if t is not None else None for c, t in clocks]}}
         if scores is not None:
             self.metadata["rig"]["sync_correlation"] = [round(float(c), 4) if np.isfinite(c) else None
                                                         for c in scores]

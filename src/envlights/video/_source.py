@@ -33,12 +33,16 @@ class FrameSource:
     """Base of the frame sources: iterate to get :class:`Frame` objects; use as a context manager to release it.
 
     Subclasses implement :meth:`__iter__` and set :attr:`fps` (frames per second, float) and :attr:`name`;
-    :attr:`length` is the number of frames where known, else ``None`` (a live camera).
+    :attr:`length` is the number of frames where known, else ``None`` (a live camera). :attr:`capture_start` is
+    the capture time of the first frame (seconds) where the file says it, on the clock :attr:`capture_clock` names
+    (``"timecode"``: time of day from a SMPTE timecode; ``"creation_time"``: POSIX seconds), else ``None``.
     """
 
     fps: float = 22.0
     name: str = "source"
     length: int | None = None
+    capture_start: float | None = None
+    capture_clock: str | None = None
 
     def __iter__(self):
         raise NotImplementedError
