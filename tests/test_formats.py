@@ -171,3 +171,27 @@ def test_batch_outputs_are_valid(small_exr, tmp_path):
     entry = next(e for e in bad["entries"].values() if e["status"] == "done")
     del entry["outputs"]
     _refused(bad, "batch-manifest", "outputs")
+
+
+def test_dual_fisheye_and_lens_model_calibrations_are_valid(tmp_path):
+    """What calibrate --projection dual-fisheye writes, and calibrations with the calibrated lens models, are valid;
+    what the loader refuses (a dual calibration's circle outside 'lenses', a lens model's wrong coefficients,
+    'lenses' on a single fish-eye) the schema refuses too."""
+    from envlights.video import SyntheticSource, calibrate_dual, parse_calibration, save_calibration
+
+    rgb = SyntheticSource("static", projection="dual-fisheye", width=480, noise=0.01, jitter=0, frames=1).render(0)
+    save_calibration(tmp_path / "dual.json", calibrate_dual(rgb).calibration)
+    _ok(tmp_path / "dual.json", "calibration")
+    dual = json.loads((tmp_path / "dual.json").read_text())
+    assert set(dual["lenses"]) == {"front", "back"} and "rotation" in dual["lenses"]["back"]
+    lens = {"projection": "fisheye", "cx": 48, "cy": 48, "radius": 47, "fov": 190, "lens": "opencv",
+            "k": [0.02, -0.003, 0.0, 0.0], "f": [30.0, 30.5], "vignetting": [-0.12, 0.01]}
+    (tmp_path / "lens.json").write_text(json.dumps(lens))
+    _ok(tmp_path / "lens.json", "calibration")
+    bad = [(dict(dual, cx=3), "allOf/2/then"), (dict(lens, k=[0.1]), "k"),
+           ({"projection": "fisheye", "lenses": dual["lenses"]}, "allOf/2/else"),
+           (dict(dual, lenses={"front": dual["lenses"]["front"]}), "back")]
+    for obj, match in bad:
+        _refused(obj, "calibration", match)
+        with pytest.raises(EnvlightsError):
+            parse_calibration(obj)

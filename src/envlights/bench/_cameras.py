@@ -224,10 +224,14 @@ def speed_row(path, frames=20) -> dict:
     return dict(frames=frames, fps=frames / wall, fps_cpu=frames / cpu, ok=frames / wall >= FPS_FLOOR)
 
 
-def rig_row(path, n=64, offset=7, width=480, normals=500) -> dict:
+def rig_row(path, n=64, offset=7, width=480, normals=500, seeds=(0, 1, 2, 3)) -> dict:
     """Two back-to-back 185-degree fish-eyes, the second started ``offset`` frames late (a cross-fade to sync on):
     the offset found from the content, and the lights of the merged sphere against those of one camera seeing the
-    whole sphere (a lat-long of the same scene frame), both against the lat-long's exact irradiance."""
+    whole sphere (a lat-long of the same scene frame), both against the lat-long's exact irradiance.
+
+    Both errors are the RMS over the noise draws ``seeds`` (each camera its own draw): with 1 % noise a pixel a
+    small sun's energy moves by 0.1 to 0.3 % from one draw to the next (sunrise: one full-sphere camera's 64-light
+    error 0.0014 to 0.0031 over four draws), so one draw of each compared a coin flip, not the rig."""
     import json
     import tempfile
     import warnings
@@ -235,24 +239,31 @@ def rig_row(path, n=64, offset=7, width=480, normals=500) -> dict:
     from ..errors import EnvlightsWarning
     from ..video import RigSource, SyntheticSource
 
-    spec = (f"synthetic:crossfade?hold=10&fade=12&projection=fisheye&fov=185&width={width}&frames=40&noise=0.01"
-            f"&map={path}")
-    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
-        warnings.simplefilter("ignore", EnvlightsWarning)
-        rig = Path(tmp) / "rig.json"
-        rig.write_text(json.dumps({"cameras": [{"name": "up", "source": spec}, {
-            "name": "down", "source": spec + f"&camera_rotate=0,180,0&start={offset}"}]}))
-        src = RigSource(rig, width=1024)
-        merged = next(iter(src)).envmap                          # the rig's frame 0 = scene frame `offset`
-        single = SyntheticSource("crossfade", hold=10, fade=12, map=str(path), width=1024, frames=offset + 1,
-                                 noise=0.01)
-        full = list(single)[offset].envmap
     nrm = fibonacci_sphere(normals)
-    truth = exact_irradiance(single.source_map(), nrm)
-    e_rig = _error(generate_lights(merged, n), nrm, truth)
-    e_one = _error(generate_lights(full, n), nrm, truth)
-    return dict(map=Path(path).stem, offset=src.offsets[1], expected=offset, rig=e_rig, single=e_one,
-                ratio=e_rig / e_one, ok=src.offsets[1] == offset and e_rig / e_one <= 1.2)
+    e_rig, e_one, offsets, truth = [], [], [], None
+    for seed in seeds:
+        spec = (f"synthetic:crossfade?hold=10&fade=12&projection=fisheye&fov=185&width={width}&frames=40"
+                f"&noise=0.01&map={path}")
+        with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+            warnings.simplefilter("ignore", EnvlightsWarning)
+            rig = Path(tmp) / "rig.json"
+            rig.write_text(json.dumps({"cameras": [{"name": "up", "source": spec + f"&seed={2 * seed}"}, {
+                "name": "down", "source": spec + f"&camera_rotate=0,180,0&start={offset}&seed={2 * seed + 1}"}]}))
+            src = RigSource(rig, width=1024)
+            merged = next(iter(src)).envmap                      # the rig's frame 0 = scene frame `offset`
+            single = SyntheticSource("crossfade", hold=10, fade=12, map=str(path), width=1024, frames=offset + 1,
+                                     noise=0.01, seed=100 + seed)
+            full = list(single)[offset].envmap
+        if truth is None:
+            truth = exact_irradiance(single.source_map(), nrm)
+        offsets.append(src.offsets[1])
+        e_rig.append(_error(generate_lights(merged, n), nrm, truth))
+        e_one.append(_error(generate_lights(full, n), nrm, truth))
+    rms = lambda v: float(np.sqrt(np.mean(np.square(v))))  # noqa: E731
+    ratio = rms(e_rig) / rms(e_one)
+    return dict(map=Path(path).stem, offset=offsets[0], offsets=offsets, expected=offset, rig=rms(e_rig),
+                single=rms(e_one), draws=len(seeds), ratio=ratio,
+                ok=all(o == offset for o in offsets) and ratio <= 1.2)
 
 
 #: The parts of the bench, in order.
@@ -305,8 +316,9 @@ def format_cameras(res) -> str:
                      f"{r['lights_near']} lights within 10 deg | {ok(r['ok'])} |")
     for r in res.get("rig", []):
         lines.append(f"| two-camera rig ({r['map']}), {r['expected']}-frame offset found exactly; lights within 1.2x "
-                     f"a single full-sphere camera's error | offset {r['offset']}; E {r['rig']:.5f} vs "
-                     f"{r['single']:.5f} ({r['ratio']:.2f}x) | {ok(r['ok'])} |")
+                     f"a single full-sphere camera's error (RMS over {r.get('draws', 1)} noise draws) | offsets "
+                     f"{r.get('offsets', [r['offset']])}; E {r['rig']:.5f} vs {r['single']:.5f} ({r['ratio']:.2f}x) | "
+                     f"{ok(r['ok'])} |")
     sp = res.get("speed")
     if sp:
         lines.append(f"| speed: 1920x960 dual fish-eye -> 72 (default stream) + 5000 lights, one core, >= 20 "
