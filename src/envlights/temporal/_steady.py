@@ -43,7 +43,7 @@ import numpy as np
 from ..colour import LUMINANCE
 from ..lights import LightSet, accurate, fit_powers, fitting_normals
 from ..sphere import direction_to_latlong
-from ._powers import block_energies, block_geometry, block_moments, scaled_to, soft_cell_powers
+from ._powers import block_geometry, block_moments, scaled_to, soft_cell_powers
 
 #: Share of the frame's energy that must have moved (balanced loss and gain) since the anchor to follow.
 MOVED = 0.005
@@ -136,10 +136,10 @@ class SteadyLights:
             self._geometry = _Geometry(key, coarse, int(coarse.max()) + 1, moment)
         return self._geometry
 
-    def _irradiance(self, envmap, geometry) -> np.ndarray:
+    def _irradiance(self, first) -> np.ndarray:
         """The frame's irradiance luminance on the fitting normals: ``sum_b max(0, n . M_b)`` over the blocks'
-        first moments ``M_b = sum_p Y_p omega_p w_p``."""
-        first = block_moments(envmap, geometry.moment).astype(np.float32)
+        first moments ``M_b = sum_p Y_p omega_p w_p`` (:func:`block_moments`)."""
+        first = first.astype(np.float32)
         return np.maximum(self._normals.astype(np.float32) @ first.T, 0.0).sum(axis=1).astype(np.float64)
 
     def _step(self, envmap) -> np.ndarray:
@@ -161,8 +161,8 @@ class SteadyLights:
         return angle
 
     def __call__(self, envmap) -> LightSet:
-        centre, e_rgb, block_sa = block_energies(envmap)
         geometry = self._geometry_of(envmap)
+        centre, e_rgb, block_sa, first = block_moments(envmap, geometry.moment)
         coarse = np.bincount(geometry.coarse, e_rgb @ LUMINANCE, geometry.n_coarse)
         if self.directions is None:
             self.directions = accurate(envmap, self.n).directions.copy()
@@ -178,6 +178,6 @@ class SteadyLights:
             self._step(envmap)
         d = self.directions
         rgb, sa = soft_cell_powers(centre, e_rgb, block_sa, d, width=self.width)
-        rgb = fit_powers(d, rgb, envmap.total_rgb, self._normals, self._irradiance(envmap, geometry))
+        rgb = fit_powers(d, rgb, envmap.total_rgb, self._normals, self._irradiance(first))
         return LightSet(d.copy(), scaled_to(rgb, envmap.total_rgb), sa, envmap.total_rgb, "steady", envmap.name,
                         None, {"following": bool(self.following)})
