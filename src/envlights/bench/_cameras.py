@@ -73,10 +73,11 @@ def irradiance_rows(paths, counts=(64, 256), normals=500, progress=print) -> lis
     Errors are relative RMS of the irradiance luminance on ``normals`` Fibonacci normals. ``camera``: the camera's
     lights against the exact irradiance of the (noise-free) lat-long the frame was made from; ``latlong``: the
     lat-long's own lights against it; ``ratio`` the issue's floor as written. A camera's error has two parts:
-    what its 1 % noise a pixel did to the frame itself (``frame``: the frame's exact irradiance, no lights, against
-    the truth -- on a small sun's few pixels the noise moves its energy by more than 256 lights' own error, and no
-    light set can take out what the pixels do not hold), and what the camera path adds (``own``: the lights
-    against the frame's exact irradiance; ``path_ratio`` = own / latlong). ``noisy``: the lat-long's lights when
+    what the frame itself holds (``frame``: the frame's exact irradiance, no lights, against the truth -- its 1 %
+    noise a pixel, which on a small sun's few pixels moves its energy by more than 256 lights' own error, and the
+    synthetic frame's making: a sun a few pixels wide looked up bilinearly at one point a pixel, 0.24 % of
+    sunrise's irradiance without noise; no light set can take out what the pixels do not hold), and what the
+    camera path adds (``own``: the lights against the frame's exact irradiance; ``path_ratio`` = own / latlong). ``noisy``: the lat-long's lights when
     its pixels get the same 1 % noise (one draw, as the frame's).
     """
     from ..video import camera_noise
@@ -295,7 +296,7 @@ def cameras_bench(folder=None, quick: bool = False, progress=print, parts=PARTS,
 def format_cameras(res) -> str:
     ok = lambda v: "PASS" if v else "FAIL"  # noqa: E731
     lines = ["| map | tuned on | comparison | n | camera E | lat-long E | ratio (<= 1.1) | | camera vs its own "
-             "frame | path ratio (<= 1.1) | | frame's own E (noise, no lights) | lat-long E, same noise |",
+             "frame | path ratio (<= 1.1) | | frame's own E (no lights) | lat-long E, same noise |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res.get("irradiance", []):
         lines.append(f"| {r['map']} | {'yes' if r['tuned'] else 'no'} | {r['what']} | {r['n']} | {r['camera']:.5f} | "
