@@ -68,7 +68,20 @@ def _error(lights, normals, truth):
 
 
 def irradiance_rows(paths, counts=(64, 256), normals=500, progress=print) -> list[dict]:
-    """Dual fish-eye vs lat-long and single fish-eye vs upper half, per map and light count."""
+    """Dual fish-eye vs lat-long and single fish-eye vs upper half, per map and light count.
+
+    Errors are relative RMS of the irradiance luminance on ``normals`` Fibonacci normals. ``camera``: the camera's
+    lights against the exact irradiance of the (noise-free) lat-long the frame was made from; ``latlong``: the
+    lat-long's own lights against it; ``ratio`` the issue's floor as written. A camera's error has two parts:
+    what the frame itself holds (``frame``: the frame's exact irradiance, no lights, against the truth -- its 1 %
+    noise a pixel, which on a small sun's few pixels moves its energy by more than 256 lights' own error, and the
+    synthetic frame's making: a sun a few pixels wide looked up bilinearly at one point a pixel, 0.24 % of
+    sunrise's irradiance without noise; no light set can take out what the pixels do not hold), and what the
+    camera path adds (``own``: the lights against the frame's exact irradiance; ``path_ratio`` = own / latlong). ``noisy``: the lat-long's lights when
+    its pixels get the same 1 % noise (one draw, as the frame's).
+    """
+    from ..video import camera_noise
+
     nrm = fibonacci_sphere(normals)
     rows, dual_geometry, fish_geometry = [], None, None
     for path in paths:
@@ -78,6 +91,7 @@ def irradiance_rows(paths, counts=(64, 256), normals=500, progress=print) -> lis
         frame = dual_geometry.with_rgb(LensBalance(src.projection, *rgb.shape[:2])(rgb))
         ll = src.source_map()
         truth = exact_irradiance(ll, nrm)
+        ll_noisy = ll.with_rgb(camera_noise(ll.rgb, np.random.default_rng(7), 0.01))
         fsrc = _source(path, "fisheye", 960, 960)
         frgb = fsrc.render(0, np.random.default_rng(2))
         fish_geometry = fish_geometry.with_rgb(frgb) if fish_geometry is not None else EnvMap(frgb, fsrc.projection)
@@ -86,18 +100,31 @@ def irradiance_rows(paths, counts=(64, 256), normals=500, progress=print) -> lis
         upper[up.shape[0] // 2:] = 0.0
         upper_map = EnvMap(upper, name="upper")
         up_truth = exact_irradiance(upper_map, nrm)
+        upper_noisy = upper_map.with_rgb(camera_noise(upper, np.random.default_rng(8), 0.01))
+        own = {"dual": exact_irradiance(frame, nrm), "fish": exact_irradiance(fish_geometry, nrm)}
+        frames = {"dual": _rel(own["dual"], truth), "fish": _rel(own["fish"], up_truth)}
         for n in counts:
-            e_ll = _error(generate_lights(ll, n), nrm, truth)
-            e_dual = _error(generate_lights(frame, n), nrm, truth)
-            e_up = _error(generate_lights(upper_map, n), nrm, up_truth)
-            e_fish = _error(generate_lights(fish_geometry, n), nrm, up_truth)
-            for what, a, b in (("dual fish-eye 1920x960 vs lat-long", e_dual, e_ll),
-                               ("fish-eye 960x960 vs upper half", e_fish, e_up)):
+            lights = {"dual": generate_lights(frame, n), "fish": generate_lights(fish_geometry, n)}
+            e = {"ll": _error(generate_lights(ll, n), nrm, truth),
+                 "ll_noisy": _error(generate_lights(ll_noisy, n), nrm, truth),
+                 "dual": _error(lights["dual"], nrm, truth), "dual_own": _error(lights["dual"], nrm, own["dual"]),
+                 "up": _error(generate_lights(upper_map, n), nrm, up_truth),
+                 "up_noisy": _error(generate_lights(upper_noisy, n), nrm, up_truth),
+                 "fish": _error(lights["fish"], nrm, up_truth), "fish_own": _error(lights["fish"], nrm, own["fish"])}
+            for what, cam, base in (("dual fish-eye 1920x960 vs lat-long", "dual", "ll"),
+                                    ("fish-eye 960x960 vs upper half", "fish", "up")):
+                a, b = e[cam], e[base]
                 rows.append(dict(map=Path(path).stem, tuned=Path(path).name in TUNED, what=what, n=n, camera=a,
-                                 latlong=b, ratio=a / b, ok=a / b <= RATIO_FLOOR))
-            progress(f"  {Path(path).stem} n={n}: dual {e_dual:.5f} / lat-long {e_ll:.5f}, fish-eye {e_fish:.5f} "
-                     f"/ upper half {e_up:.5f}")
+                                 latlong=b, ratio=a / b, ok=a / b <= RATIO_FLOOR, own=e[cam + "_own"],
+                                 path_ratio=e[cam + "_own"] / b, path_ok=e[cam + "_own"] / b <= RATIO_FLOOR,
+                                 frame=frames[cam], noisy=e[base + "_noisy"]))
+            progress(f"  {Path(path).stem} n={n}: " + ", ".join(f"{k} {v:.5f}" for k, v in e.items()))
     return rows
+
+
+def _rel(irradiance, truth) -> float:
+    """Relative RMS of the luminance of one irradiance against another."""
+    return relative_rms(luminance(irradiance), luminance(truth))
 
 
 def seam_row() -> dict:
@@ -198,10 +225,14 @@ def speed_row(path, frames=20) -> dict:
     return dict(frames=frames, fps=frames / wall, fps_cpu=frames / cpu, ok=frames / wall >= FPS_FLOOR)
 
 
-def rig_row(path, n=64, offset=7, width=480, normals=500) -> dict:
+def rig_row(path, n=64, offset=7, width=480, normals=500, seeds=(0, 1, 2, 3)) -> dict:
     """Two back-to-back 185-degree fish-eyes, the second started ``offset`` frames late (a cross-fade to sync on):
     the offset found from the content, and the lights of the merged sphere against those of one camera seeing the
-    whole sphere (a lat-long of the same scene frame), both against the lat-long's exact irradiance."""
+    whole sphere (a lat-long of the same scene frame), both against the lat-long's exact irradiance.
+
+    Both errors are the RMS over the noise draws ``seeds`` (each camera its own draw): with 1 % noise a pixel a
+    small sun's energy moves by 0.1 to 0.3 % from one draw to the next (sunrise: one full-sphere camera's 64-light
+    error 0.0014 to 0.0031 over four draws), so one draw of each compared a coin flip, not the rig."""
     import json
     import tempfile
     import warnings
@@ -209,24 +240,31 @@ def rig_row(path, n=64, offset=7, width=480, normals=500) -> dict:
     from ..errors import EnvlightsWarning
     from ..video import RigSource, SyntheticSource
 
-    spec = (f"synthetic:crossfade?hold=10&fade=12&projection=fisheye&fov=185&width={width}&frames=40&noise=0.01"
-            f"&map={path}")
-    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
-        warnings.simplefilter("ignore", EnvlightsWarning)
-        rig = Path(tmp) / "rig.json"
-        rig.write_text(json.dumps({"cameras": [{"name": "up", "source": spec}, {
-            "name": "down", "source": spec + f"&camera_rotate=0,180,0&start={offset}"}]}))
-        src = RigSource(rig, width=1024)
-        merged = next(iter(src)).envmap                          # the rig's frame 0 = scene frame `offset`
-        single = SyntheticSource("crossfade", hold=10, fade=12, map=str(path), width=1024, frames=offset + 1,
-                                 noise=0.01)
-        full = list(single)[offset].envmap
     nrm = fibonacci_sphere(normals)
-    truth = exact_irradiance(single.source_map(), nrm)
-    e_rig = _error(generate_lights(merged, n), nrm, truth)
-    e_one = _error(generate_lights(full, n), nrm, truth)
-    return dict(map=Path(path).stem, offset=src.offsets[1], expected=offset, rig=e_rig, single=e_one,
-                ratio=e_rig / e_one, ok=src.offsets[1] == offset and e_rig / e_one <= 1.2)
+    e_rig, e_one, offsets, truth = [], [], [], None
+    for seed in seeds:
+        spec = (f"synthetic:crossfade?hold=10&fade=12&projection=fisheye&fov=185&width={width}&frames=40"
+                f"&noise=0.01&map={path}")
+        with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+            warnings.simplefilter("ignore", EnvlightsWarning)
+            rig = Path(tmp) / "rig.json"
+            rig.write_text(json.dumps({"cameras": [{"name": "up", "source": spec + f"&seed={2 * seed}"}, {
+                "name": "down", "source": spec + f"&camera_rotate=0,180,0&start={offset}&seed={2 * seed + 1}"}]}))
+            src = RigSource(rig, width=1024)
+            merged = next(iter(src)).envmap                      # the rig's frame 0 = scene frame `offset`
+            single = SyntheticSource("crossfade", hold=10, fade=12, map=str(path), width=1024, frames=offset + 1,
+                                     noise=0.01, seed=100 + seed)
+            full = list(single)[offset].envmap
+        if truth is None:
+            truth = exact_irradiance(single.source_map(), nrm)
+        offsets.append(src.offsets[1])
+        e_rig.append(_error(generate_lights(merged, n), nrm, truth))
+        e_one.append(_error(generate_lights(full, n), nrm, truth))
+    rms = lambda v: float(np.sqrt(np.mean(np.square(v))))  # noqa: E731
+    ratio = rms(e_rig) / rms(e_one)
+    return dict(map=Path(path).stem, offset=offsets[0], offsets=offsets, expected=offset, rig=rms(e_rig),
+                single=rms(e_one), draws=len(seeds), ratio=ratio,
+                ok=all(o == offset for o in offsets) and ratio <= 1.2)
 
 
 #: The parts of the bench, in order.
@@ -257,11 +295,13 @@ def cameras_bench(folder=None, quick: bool = False, progress=print, parts=PARTS,
 
 def format_cameras(res) -> str:
     ok = lambda v: "PASS" if v else "FAIL"  # noqa: E731
-    lines = ["| map | tuned on | comparison | n | camera E | lat-long E | ratio (<= 1.1) | |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| map | tuned on | comparison | n | camera E | lat-long E | ratio (<= 1.1) | | camera vs its own "
+             "frame | path ratio (<= 1.1) | | frame's own E (no lights) | lat-long E, same noise |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res.get("irradiance", []):
         lines.append(f"| {r['map']} | {'yes' if r['tuned'] else 'no'} | {r['what']} | {r['n']} | {r['camera']:.5f} | "
-                     f"{r['latlong']:.5f} | {r['ratio']:.3f} | {ok(r['ok'])} |")
+                     f"{r['latlong']:.5f} | {r['ratio']:.3f} | {ok(r['ok'])} | {r['own']:.5f} | "
+                     f"{r['path_ratio']:.3f} | {ok(r['path_ok'])} | {r['frame']:.5f} | {r['noisy']:.5f} |")
     lines += ["", "| floor | measured | |", "|---|---|---|"]
     s = res.get("seam")
     if s:
@@ -277,8 +317,9 @@ def format_cameras(res) -> str:
                      f"{r['lights_near']} lights within 10 deg | {ok(r['ok'])} |")
     for r in res.get("rig", []):
         lines.append(f"| two-camera rig ({r['map']}), {r['expected']}-frame offset found exactly; lights within 1.2x "
-                     f"a single full-sphere camera's error | offset {r['offset']}; E {r['rig']:.5f} vs "
-                     f"{r['single']:.5f} ({r['ratio']:.2f}x) | {ok(r['ok'])} |")
+                     f"a single full-sphere camera's error (RMS over {r.get('draws', 1)} noise draws) | offsets "
+                     f"{r.get('offsets', [r['offset']])}; E {r['rig']:.5f} vs {r['single']:.5f} ({r['ratio']:.2f}x) | "
+                     f"{ok(r['ok'])} |")
     sp = res.get("speed")
     if sp:
         lines.append(f"| speed: 1920x960 dual fish-eye -> 72 (default stream) + 5000 lights, one core, >= 20 "

@@ -82,6 +82,22 @@ def _geometry(envmap, max_points):
     return _GEOMETRY[key]
 
 
+@njit(cache=True)
+def _block_sums(rgb, lit, inverse, weight, nb):
+    """``out[b] = sum_{i: inverse[i] = b} rgb[lit[i]] weight[i]`` (one pass over the lit pixels, float64)."""
+    out = np.zeros((nb, 3))
+    for i in range(lit.shape[0]):
+        p, b, w = lit[i], inverse[i], weight[i]
+        for c in range(3):
+            out[b, c] += rgb[p, c] * w
+    return out
+
+
+def _pixels(envmap) -> np.ndarray:
+    """The map's pixels as a C-contiguous ``(H W, 3)`` array (a view where the map's rgb already is one)."""
+    return np.ascontiguousarray(envmap.rgb).reshape(-1, 3)
+
+
 def block_geometry(envmap, max_points: int = 16384):
     """The block geometry of a map (cached per geometry): lit pixel indices, their block index, the block count,
     the lit pixels' solid angles, the blocks' solid-angle centroids ``(B, 3)`` and solid angles ``(B,)``."""
@@ -126,9 +142,7 @@ def block_energies(envmap, max_points: int = 16384):
     solid-angle centroids; cached per map geometry), energies ``integral L dw`` ``(B, 3)`` and solid angles
     ``(B,)``."""
     lit, inverse, nb, sa_lit, centre, block_sa = _geometry(envmap, max_points)
-    e = envmap.rgb.reshape(-1, 3)[lit].astype(np.float64) * sa_lit[:, None]
-    e_rgb = np.ascontiguousarray(np.stack([np.bincount(inverse, e[:, c], nb) for c in range(3)], axis=1))
-    return centre, e_rgb, block_sa
+    return centre, _block_sums(_pixels(envmap), lit, inverse, sa_lit, nb), block_sa
 
 
 def soft_cell_powers(centre, e_rgb, block_sa, directions, width: float = 2.0):
