@@ -155,3 +155,23 @@ def test_lights_that_are_the_pixels_have_no_excess_flicker_and_no_error():
         assert np.abs(v - v_star).max() < 1e-5 and 0.1 < v.mean() < 0.6          # a cap of cosine 0.3: 0.35
     scores = lasting_scores(sets, truth)
     assert scores["excess_flicker"] < 1e-6 and scores["error"] < 1e-5, scores
+
+
+def test_a_frame_of_more_pixels_than_the_power_points_gets_block_powers(monkeypatch):
+    """Beyond POWER_POINTS lit pixels the powers come from b x b pixel blocks (bounded memory for any frame size):
+    the energy is still the frame's exactly, and the irradiance of the same lights differs from the per-pixel
+    powers' only where a block straddles a normal's horizon (2 x 2 blocks of 5.6 degrees here: well under 2 %)."""
+    import envlights.temporal._steady as steady
+    from envlights.metrics import relative_rms
+    from envlights.sphere import fibonacci_sphere
+
+    video = list(ChangeSource("person", frames=2, width=64))
+    exact = SteadyLights(16)(video[0].envmap)
+    monkeypatch.setattr(steady, "POWER_POINTS", 512)
+    blocks = SteadyLights(16)
+    got = blocks(video[0].envmap)
+    assert blocks._geometry.cosine is None                                      # the block path ran
+    np.testing.assert_allclose(got.directions, exact.directions)
+    np.testing.assert_allclose(got.rgb.sum(axis=0), video[0].envmap.total_rgb, rtol=1e-9)
+    normals = fibonacci_sphere(200)
+    assert relative_rms(got.irradiance(normals)[:, 1], exact.irradiance(normals)[:, 1]) < 0.02

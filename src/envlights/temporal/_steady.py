@@ -46,6 +46,7 @@ import numpy as np
 from ..colour import LUMINANCE
 from ..lights import LightSet, accurate, fit_powers, fitting_normals, nearest
 from ..sphere import direction_to_latlong
+from ._powers import block_energies, block_geometry
 
 #: Share of the frame's energy that must have moved (balanced loss and gain) since the anchor to follow.
 MOVED = 0.005
@@ -65,6 +66,9 @@ MOTION_GRID = (32, 64)
 MOTION_PIXELS = 16
 #: Normals of the power fit.
 FIT_NORMALS = 128
+#: The frame's lit pixels are merged into blocks (:func:`block_geometry`) so that at most this many remain: every
+#: pixel its own block up to 256 x 256.
+POWER_POINTS = 65536
 
 
 def moved_share(anchor, current) -> float:
@@ -84,23 +88,21 @@ def moved_share(anchor, current) -> float:
 
 @dataclass
 class _Geometry:
-    """What a map geometry gives the steady lights: the lit pixels, their directions and solid angles, the coarse
-    block of each (motion test) and the clamped-cosine weights ``max(0, n . w_p) omega_p`` of the fit normals."""
+    """What a map geometry gives the steady lights: its pixel blocks (:func:`block_geometry`, one pixel a block
+    up to :data:`POWER_POINTS` lit pixels), the coarse block of each (motion test) and, where every block is one
+    pixel, the clamped-cosine weights ``max(0, n . w_p)`` of the fit normals ``(m, B)`` float32."""
 
     key: tuple
-    lit: np.ndarray
-    directions: np.ndarray
-    solid_angle: np.ndarray
+    blocks: tuple
     coarse: np.ndarray
     n_coarse: int
-    cosine: np.ndarray
+    cosine: np.ndarray | None
 
 
 def _geometry(envmap, normals) -> _Geometry:
-    sa = envmap.solid_angles.ravel()
-    lit = np.flatnonzero(sa > 0)
-    d = envmap.directions.reshape(-1, 3)[lit]
-    u, v = direction_to_latlong(d)
+    blocks = block_geometry(envmap, POWER_POINTS)
+    lit, inverse, nb, _, centre, _ = blocks
+    u, v = direction_to_latlong(centre)
     # at least MOTION_PIXELS pixels a coarse block: the moved share of camera noise alone is about
     # 0.56 sigma / sqrt(pixels a block) (half the mean |difference| of two noisy blocks), so that 1 % to 3 % of
     # noise a pixel stays under MOVED
@@ -109,9 +111,10 @@ def _geometry(envmap, normals) -> _Geometry:
     cell = np.minimum((v * rows).astype(np.int64), rows - 1) * cols + np.minimum((u * cols).astype(np.int64),
                                                                                cols - 1)
     _, coarse = np.unique(cell, return_inverse=True)
-    cosine = np.maximum(normals.astype(np.float32) @ d.T.astype(np.float32), 0.0) * sa[lit].astype(np.float32)
+    single = nb == len(lit)
+    cosine = np.maximum(normals.astype(np.float32) @ centre.T.astype(np.float32), 0.0) if single else None
     key = (envmap.projection, envmap.shape, envmap.rotation.tobytes())
-    return _Geometry(key, lit, d, sa[lit], coarse, int(coarse.max()) + 1, cosine)
+    return _Geometry(key, blocks, coarse, int(coarse.max()) + 1, cosine)
 
 
 class SteadyLights:
@@ -171,21 +174,34 @@ class SteadyLights:
         self.directions, self._cells, self._held = new, None, None if slow.any() else res
         return np.where(self._share >= self.energetic, angle, 0.0)
 
-    def _powers(self, envmap, g: _Geometry):
-        """rgb ``(n, 3)`` and solid angle ``(n,)``: the lights' Voronoi cells over the lit pixels, then the smooth
-        power fit to the frame's exact irradiance (clamped cosine point rule) on the fit normals."""
-        if self._cells is None:
-            self._cells = nearest(g.directions, self.directions)
-        rgb = envmap.rgb.reshape(-1, 3)[g.lit].astype(np.float64) * g.solid_angle[:, None]
-        cell = np.stack([np.bincount(self._cells, rgb[:, c], self.n) for c in range(3)], axis=1)
-        sa = np.bincount(self._cells, g.solid_angle, self.n)
-        target = (g.cosine @ envmap.luminance.ravel()[g.lit].astype(np.float32)).astype(np.float64)
+    def _powers(self, envmap, g: _Geometry, e_rgb):
+        """rgb ``(n, 3)`` and solid angle ``(n,)``: the lights' Voronoi cells over the blocks ``e_rgb (B, 3)``, then
+        the smooth power fit to the frame's irradiance on the fit normals: the point rule ``sum_p Y_p omega_p
+        max(0, n . w_p)`` where every block is a pixel; else ``sum_b max(0, n . M_b)`` over the blocks' first
+        moments ``M_b = sum_p Y_p omega_p w_p``, each block in the cell of its luminance centroid (exact for a
+        block on one side of a normal's horizon; bounded memory for any frame size)."""
+        lit, inverse, nb, sa_lit, centre, block_sa = g.blocks
+        y = e_rgb @ LUMINANCE
+        if g.cosine is not None:
+            if self._cells is None:                      # kept while the lights stand still
+                self._cells = nearest(centre, self.directions)
+            cells = self._cells
+            target = (g.cosine @ y.astype(np.float32)).astype(np.float64)
+        else:
+            m = envmap.directions.reshape(-1, 3)[lit] * (envmap.luminance.ravel()[lit] * sa_lit)[:, None]
+            first = np.stack([np.bincount(inverse, m[:, c], nb) for c in range(3)], axis=1)
+            norm = np.linalg.norm(first, axis=1, keepdims=True)
+            at = np.where(norm > 0, first / np.where(norm > 0, norm, 1.0), centre)
+            cells = nearest(at, self.directions)
+            target = np.maximum(self._normals @ first.T, 0.0).sum(axis=1)
+        cell = np.stack([np.bincount(cells, e_rgb[:, c], self.n) for c in range(3)], axis=1)
+        sa = np.bincount(cells, block_sa, self.n)
         return fit_powers(self.directions, cell, envmap.total_rgb, self._normals, target), sa
 
     def __call__(self, envmap) -> LightSet:
         g = self._geometry_of(envmap)
-        y = envmap.luminance.ravel()[g.lit].astype(np.float64) * g.solid_angle
-        coarse = np.bincount(g.coarse, y, g.n_coarse)
+        _, e_rgb, _ = block_energies(envmap, POWER_POINTS)
+        coarse = np.bincount(g.coarse, e_rgb @ LUMINANCE, g.n_coarse)
         if self.directions is None:
             self.directions, self._cells = accurate(envmap, self.n).directions.copy(), None
             self._anchor = coarse
@@ -200,7 +216,7 @@ class SteadyLights:
         if self._held is not None:
             rgb, sa, self._held = self._held.rgb, self._held.solid_angle, None
         else:
-            rgb, sa = self._powers(envmap, g)
+            rgb, sa = self._powers(envmap, g, e_rgb)
         lum = np.maximum(rgb @ LUMINANCE, 0.0)
         self._share = lum / lum.sum() if lum.sum() > 0 else np.zeros(self.n)
         return LightSet(self.directions.copy(), rgb, sa, envmap.total_rgb, "steady", envmap.name, None,
