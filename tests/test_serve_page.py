@@ -1,13 +1,17 @@
-"""The page of ``envlights serve`` in headless Chromium (Debian's ``chromium``, WebGL2 on SwiftShader, Playwright).
+"""The page of ``envlights serve`` in headless Chromium (Debian's ``chromium``, WebGL2, Playwright).
 
-- the page's picture of a frame against the native renderer (:class:`envlights.render.gl.Renderer`) of the same
-  lights, meshes and camera: relative RMS of the linear luminance over the objects and the ground <= 3 %, in a
-  scene where strong lights' shadows fall on the ground;
+- the objects on the page against the native renderer (:class:`envlights.render.gl.Renderer`) of the same lights,
+  meshes and camera: relative RMS of the linear luminance over the objects <= 3 %;
+- the page's composite (the objects over the frame's plate, the ground a shadow catcher) against the native
+  differential rendering of ``envlights composite`` (:func:`envlights.render.gl.differential`) of the same frame,
+  plate and camera: relative RMS of the linear luminance over the objects and the ground <= 3 %, in a scene where
+  the strong lights' shadows darken the plate; the plate itself unchanged where no shadow falls;
 - frames drawn in order, the source's end shown on the page.
 
 No test waits on the clock: ``envlights.whenEnded()`` resolves when the page has drawn the last frame and shown the
 source's end.
 """
+import base64
 import json
 import urllib.request
 
@@ -18,19 +22,29 @@ from serve_helpers import background_server, chromium, demo_scene, open_page, re
 from envlights.colour import luminance
 from envlights.lights import LightSet
 
+#: The relative RMS bound of the issue (page against the native renderer).
+BOUND = 0.03
+
+
 @pytest.fixture(scope="module", params=[(160, 120), (320, 240)], ids=["160x120", "320x240"])
 def drawn(request):
-    """The page's last frame of a short moving-light stream (16 strong + 300 weak lights), with what it showed, at
-    a size where the page shades the ground at full resolution and one where it shades its shadows at half."""
+    """The page's last frame of a short moving-light stream (16 strong + 300 weak lights), with what it showed and
+    the frame's plate (the JPEG of the last message)."""
+    from envlights.serve import decode_frame
+
     W, H = request.param
     with background_server("synthetic:moving-light?frames=4&width=64&degrees_per_frame=15", n=16, weak=300, width=W,
                            height=H) as server, chromium() as browser:
         page = open_page(browser, server.url)
         state = page.evaluate("window.envlights.whenEnded()")
+        w, h = page.evaluate("window.envlights.size()")
+        composite = np.frombuffer(base64.b64decode(page.evaluate("window.envlights.readComposite()")),
+                                  np.float32).reshape(h, w, 4)[::-1]
         out = {"state": state, "errors": list(page.errors), "order": page.evaluate("window.envlights.drawn"),
                "status_text": page.inner_text("#status"), "last": page.evaluate("window.envlights.lastFrame().frame"),
-               "linear": read_linear(page),
-               "lights": json.loads(urllib.request.urlopen(server.url + "lights/latest.json").read()), "size": (W, H)}
+               "linear": read_linear(page), "composite": composite,
+               "lights": json.loads(urllib.request.urlopen(server.url + "lights/latest.json").read()), "size": (W, H),
+               "plate": decode_frame(server.hub.latest.message).plate}
     return out
 
 
@@ -42,12 +56,13 @@ def test_page_ends_in_order(drawn):
     assert drawn["last"] == drawn["lights"]["frame"] == order[-1]
 
 
-def test_page_matches_native_renderer(drawn):
+def _native(drawn, objects):
+    """The native renderer's picture of ``objects`` under the frame's light set: (linear rgb, ids)."""
     from envlights.render import Camera
     from envlights.render.gl import Renderer
 
     W, H = drawn["size"]
-    objects, camera, *_ = demo_scene(W, H)
+    _, camera, *_ = demo_scene(W, H)
     cam = Camera(origin=tuple(camera["origin"]), target=tuple(camera["target"]), fov=camera["fov"], width=W,
                  height=H)
     lights = LightSet.from_dict(drawn["lights"])
@@ -55,16 +70,79 @@ def test_page_matches_native_renderer(drawn):
     r = Renderer(objects, cam, shadow_size=256, weak_shadows="none")
     r.set_envmap(None)
     r.set_lights(lights)
-    native = r.render()
-    ids = r.ids                                                        # object index + 1, row 0 at the top
+    r.render()
+    out = r.samples, r.ids                                           # ids: object index + 1, row 0 at the top
     r.release()
+    return out
+
+
+def _plate_seen(drawn):
+    """The plate as the page samples it at each pixel centre (bilinear in display values, lat-long of
+    CONVENTIONS.md), back to linear radiance through the inverse of the tone map: (h, w, 3), row 0 at the top."""
+    import cv2
+
+    from envlights.serve import aces_inverse
+
+    W, H = drawn["size"]
+    _, camera, *_ = demo_scene(W, H)
+    img = cv2.imdecode(np.frombuffer(drawn["plate"], np.uint8), cv2.IMREAD_COLOR)[..., ::-1] / 255.0
+    o, t = np.array(camera["origin"], float), np.array(camera["target"], float)
+    f = (t - o) / np.linalg.norm(t - o)
+    right = np.cross(f, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, f)
+    tx = np.tan(np.radians(camera["fov"]) / 2)
+    x = 2 * (np.arange(W) + 0.5) / W - 1
+    y = 2 * (np.arange(H)[::-1] + 0.5) / H - 1
+    d = f + x[None, :, None] * tx * right + y[:, None, None] * tx * H / W * up
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    u = np.mod(np.arctan2(d[..., 0], -d[..., 2]) / (2 * np.pi), 1.0)
+    v = np.arccos(np.clip(d[..., 1], -1, 1)) / np.pi
+    ph, pw = img.shape[:2]
+    fx, fy = u * pw - 0.5, np.clip(v * ph - 0.5, 0, ph - 1)
+    x0, y0 = np.floor(fx).astype(int), np.floor(fy).astype(int)
+    ax, ay = (fx - x0)[..., None], (fy - y0)[..., None]
+    x1, y1 = (x0 + 1) % pw, np.minimum(y0 + 1, ph - 1)
+    x0 %= pw
+    p = (img[y0, x0] * (1 - ax) * (1 - ay) + img[y0, x1] * ax * (1 - ay) + img[y1, x0] * (1 - ax) * ay
+         + img[y1, x1] * ax * ay)
+    return aces_inverse(p) / 2.0 ** drawn["lights"]["exposure_ev"]
+
+
+def test_page_objects_match_native_renderer(drawn):
+    W, H = drawn["size"]
+    objects, *_ = demo_scene(W, H)
+    native, ids = _native(drawn, objects)
     page = drawn["linear"]
-    mask = (ids > 0) & (page[..., 3] > 0)
-    assert mask.mean() > 0.5                                          # objects and ground fill most of the picture
-    assert np.mean((ids > 0) != (page[..., 3] > 0)) < 0.01             # the same pixels covered (silhouettes)
+    assert np.mean((ids > 1) != (page[..., 3] > 0)) < 0.01             # the same pixels covered (silhouettes)
+    mask = (ids > 1) & (page[..., 3] > 0)
+    assert mask.mean() > 0.1
     y_page, y_native = luminance(page[..., :3])[mask], luminance(native)[mask]
-    # a shadow on the ground: ground pixels far darker than the unshadowed ground
-    ground = (ids == 1)[mask]
-    assert np.percentile(y_native[ground], 2) < 0.8 * np.percentile(y_native[ground], 98)
     rel = np.sqrt(np.mean((y_page - y_native) ** 2)) / np.sqrt(np.mean(y_native ** 2))
-    assert rel <= 0.03, rel
+    assert rel <= BOUND, rel
+
+
+def test_page_composite_matches_native_composite(drawn):
+    from envlights.render.gl import differential
+
+    W, H = drawn["size"]
+    objects, *_ = demo_scene(W, H)
+    assert objects[0].name == "ground"
+    with_objects, ids = _native(drawn, objects)
+    without, _ = _native(drawn, objects[:1])
+    plate = _plate_seen(drawn)
+    native = differential(with_objects, without, plate, ids)
+    page = drawn["composite"][..., :3]
+    y_page, y_native, y_plate = luminance(page), luminance(native), luminance(plate)
+    ground = ids == 1
+    # the strong lights' shadows darken the plate's ground
+    shadow = ground & (y_native < 0.8 * y_plate)
+    assert shadow.mean() > 0.01
+    mask = ids > 0
+    for where in (mask, shadow):                    # over the objects and the ground; over the shadows alone
+        rel = np.sqrt(np.mean((y_page[where] - y_native[where]) ** 2)) / np.sqrt(np.mean(y_native[where] ** 2))
+        assert rel <= BOUND, rel
+    # where nothing is drawn and no shadow falls, the page shows the plate: the same display value up to the
+    # 8-bit texture filtering (1/255 of a display step through the tone map's slope)
+    bare = ~mask | (ground & (y_native >= y_plate))
+    np.testing.assert_allclose(page[bare], plate[bare], rtol=0.02, atol=1e-3 * float(y_plate.max()))

@@ -19,10 +19,10 @@ from ._producer import FrameLights, Packet, Producer, Status, make_packet, plate
 from ._protocol import ENDED, HEADER, MAGIC, VERSION, FrameMessage, decode_frame, encode_frame
 from ._scene import MAX_PAGE_STRONG, read_scene_header, scene_payload
 from ._server import DEFAULT_HOST, DEFAULT_PORT, BackgroundServer, Server, configure_log, is_loopback
-from ._tone import aces, default_ev, tonemap_aces, weighted_median
+from ._tone import aces, aces_inverse, default_ev, tonemap_aces, weighted_median
 
 __all__ = ["Server", "BackgroundServer", "DEFAULT_HOST", "DEFAULT_PORT", "is_loopback", "configure_log", "App",
            "STATIC", "static_table", "Hub", "Mailbox", "FrameLights", "Producer", "Packet", "Status", "make_packet",
            "plate_jpeg", "encode_frame", "decode_frame", "FrameMessage", "HEADER", "MAGIC", "VERSION", "ENDED",
            "scene_payload", "read_scene_header", "MAX_PAGE_STRONG", "CHROMIUM_ARGS", "INSTALL_CHROMIUM", "find_chromium",
-           "chromium_args", "ANGLE_BACKENDS", "aces", "default_ev", "tonemap_aces", "weighted_median"]
+           "chromium_args", "ANGLE_BACKENDS", "aces", "aces_inverse", "default_ev", "tonemap_aces", "weighted_median"]

@@ -35,6 +35,7 @@ STATIC = {
     "/": ("index.html", "text/html; charset=utf-8"),
     "/index.html": ("index.html", "text/html; charset=utf-8"),
     "/app.js": ("app.js", "text/javascript; charset=utf-8"),
+    "/ground.js": ("ground.js", "text/javascript; charset=utf-8"),
     "/three.module.js": ("three.module.js", "text/javascript; charset=utf-8"),
     "/three.core.js": ("three.core.js", "text/javascript; charset=utf-8"),
     "/LICENSE.three.txt": ("LICENSE.three.txt", "text/plain; charset=utf-8"),

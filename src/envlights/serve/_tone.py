@@ -49,3 +49,14 @@ def tonemap_aces(rgb, ev: float) -> np.ndarray:
     """Linear RGB to display sRGB in [0, 1]: scale ``2 ** ev``, ACES fit, sRGB OETF."""
     return srgb_encode(aces(np.asarray(rgb, np.float64) * 2.0 ** float(ev)))
 
+
+
+def aces_inverse(display) -> np.ndarray:
+    """Display sRGB values in [0, 1] back to exposed linear values (the inverse of :func:`tonemap_aces` at EV 0):
+    the sRGB EOTF, then ``aces(x) = y`` solved for ``x``, ``(2.51 - 2.43 y) x^2 + (0.03 - 0.59 y) x - 0.14 y = 0``
+    (the fit reaches 1 at ``x = 7.24``, so every display value has one). The page's shadow catcher darkens the
+    plate in this linear space (``static/ground.js``, ``UNTONEMAP``)."""
+    v = np.clip(np.asarray(display, np.float64), 0.0, 1.0)
+    y = np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)        # the sRGB EOTF
+    a, b, c = 2.51 - 2.43 * y, 0.03 - 0.59 * y, -0.14 * y
+    return (-b + np.sqrt(np.maximum(b * b - 4.0 * a * c, 0.0))) / (2.0 * a)

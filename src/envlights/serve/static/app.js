@@ -10,6 +10,7 @@
 //  4. output: the linear radiance times 2^EV, the ACES fit (Narkowicz 2015) clamped, the sRGB OETF -- the tone
 //     map of `envlights render` -- over the frame's plate (sent already tone-mapped as JPEG).
 import * as THREE from './three.module.js';
+import {Footprints, UNTONEMAP, casterSpheres, groundIrradiance} from './ground.js';
 
 const PI = Math.PI;
 const TOLERANCE = 0.05;            // a light that turned by less than TOLERANCE / tile rad keeps its map
@@ -115,13 +116,12 @@ uniform float weakRes;
 uniform int hasWeak;
 uniform vec3 albedo;
 uniform vec3 eye;
-uniform vec3 flatE;                  // irradiance added unshadowed (the ground outside every shadow: see drawLinear)
+uniform vec3 flatE;                  // the ground: its irradiance from the strong lights without shadows
+uniform vec3 invGround;              // the ground: 1 / its irradiance without shadows (0 where that is 0)
 uniform int weakSH;                  // 1: the weak lights as order-2 spherical harmonics (sh), not the table
 uniform vec3 sh[9];                  // irradiance SH coefficients, the clamped cosine's A_l folded in
-uniform int outIrradiance;           // 1: write the strong lights' shadowed irradiance (the half-resolution pass)
-uniform int useHalf;                 // 1: the strong lights' irradiance from halfTex (upsampled), not the loop
-uniform sampler2D halfTex;
-uniform int isFloor;                 // 1: the ground plane y = floorY, its points found from the pixel's ray
+uniform int isFloor;                 // 1: the ground plane y = floorY (its points from the pixel's ray): the
+                                     // shadow catcher's deficit 1 - E_with / E_without, alpha 0 (ground.js)
 uniform float floorY;
 uniform vec3 camRight, camUp, camForward;
 uniform vec2 tanHalf;
@@ -146,9 +146,7 @@ void main() {
     vec3 a;
     float c, vis, tan_theta;
 ` + body + `
-    diffuse += flatE;
-    if (outIrradiance == 1) { colour = vec4(diffuse, 1.0); return; }
-    if (useHalf == 1) diffuse += textureLod(halfTex, gl_FragCoord.xy / size, 0.0).rgb;
+    if (isFloor == 1) { colour = vec4(max((flatE - diffuse) * invGround, 0.0), 0.0); return; }
     vec3 radiance = albedo * (1.0 / 3.14159265358979) * diffuse;
     if (hasWeak == 1 && weakSH == 0) {
         vec2 uv = (oct_encode(n) * weakRes + 1.0) / (weakRes + 2.0);
@@ -171,20 +169,30 @@ uniform highp sampler2D hdr;
 uniform sampler2D plate;
 uniform int hasPlate;
 uniform float exposure;
+uniform int linearOut;               // 1: the composite's linear radiance (the tests' read-back), not display
 uniform vec3 camRight, camUp, camForward;
 uniform vec2 tanHalf;
 uniform vec2 size;
 out vec4 colour;
-` + TONEMAP + `
+` + TONEMAP + UNTONEMAP + `
 void main() {
+    // objects (alpha 1): their radiance; elsewhere the plate, on the ground darkened by the shadow catcher's
+    // ratio 1 - deficit (ground.js), in linear radiance: the plate's display value through the inverse tone map
     vec4 c = texelFetch(hdr, ivec2(gl_FragCoord.xy), 0);
-    if (c.a > 0.0) { colour = vec4(srgb(aces(c.rgb * exposure)), 1.0); return; }
+    if (c.a > 0.0) {
+        colour = linearOut == 1 ? vec4(c.rgb, 1.0) : vec4(srgb(aces(c.rgb * exposure)), 1.0);
+        return;
+    }
     vec2 ndc = 2.0 * gl_FragCoord.xy / size - 1.0;
     vec3 d = normalize(camForward + ndc.x * tanHalf.x * camRight + ndc.y * tanHalf.y * camUp);
     float u = atan(d.x, -d.z) / (2.0 * 3.14159265358979);
     u = u - floor(u);
     float v = acos(clamp(d.y, -1.0, 1.0)) / 3.14159265358979;
-    colour = hasPlate == 1 ? vec4(texture(plate, vec2(u, v)).rgb, 1.0) : vec4(0.0, 0.0, 0.0, 1.0);
+    vec3 p = hasPlate == 1 ? texture(plate, vec2(u, v)).rgb : vec3(0.0);
+    vec3 ratio = clamp(1.0 - c.rgb, 0.0, 1.0);
+    vec3 x = aces_inverse(srgb_decode(p));
+    if (linearOut == 1) colour = vec4(ratio * x / exposure, 1.0);
+    else colour = vec4(all(equal(ratio, vec3(1.0))) ? p : srgb(aces(ratio * x)), 1.0);
 }`;
 
 const $ = (id) => document.getElementById(id);
@@ -274,14 +282,9 @@ class Page {
         // weak lights as order-2 SH (default: measured 2.7 x cheaper than the table for 5000 lights, 0.3 % relative
         // RMS from it on the demo scene), or ?weak=table: the octahedral table the native renderer uses
         this.weakSH = q.get('weak') !== 'table';
-        // the ground (most of the picture): its strong lights' shadowed irradiance at half resolution (default:
-        // measured 23 % less draw time at 320x240 for 72 + 5000 lights, relative RMS from the native renderer
-        // 1.0 % instead of 0.33 %), ?ground=full at full resolution, ?ground=split at full resolution only inside
-        // the screen rectangle where a shadow can fall. Below 320 pixels wide the half resolution blurs the shadow
-        // edges over too large a share of the picture (5.9 % at 160x120): full resolution there.
-        const ground = q.get('ground') || (this.width >= 320 ? 'half' : 'full');
-        this.groundHalf = ground === 'half' && !this.unroll;
-        this.groundSplit = ground === 'split' && !this.unroll;
+        // the ground, a shadow catcher (ground.js): its deficit added up over each light's shadow ellipses
+        // (default), or ?ground=loop: the light loop at every ground pixel (the same sum, to measure the saving)
+        this.groundLoop = q.get('ground') === 'loop';
         this.shCoeffs = Array.from({length: 9}, () => new THREE.Vector3());
         canvas.width = this.width; canvas.height = this.height;
         const r = this.renderer = new THREE.WebGLRenderer({canvas, antialias: false, preserveDrawingBuffer: true,
@@ -299,9 +302,7 @@ class Page {
                                                  THREE.FloatType);
         this.weakTexture.minFilter = this.weakTexture.magFilter =
             this.floatLinear ? THREE.LinearFilter : THREE.NearestFilter;
-        this.half = new THREE.WebGLRenderTarget(Math.ceil(this.width / 2), Math.ceil(this.height / 2), {
-            type: THREE.FloatType, minFilter: this.floatLinear ? THREE.LinearFilter : THREE.NearestFilter,
-            magFilter: this.floatLinear ? THREE.LinearFilter : THREE.NearestFilter, depthBuffer: true});
+        this.floatBlend = r.extensions.has('EXT_float_blend');     // the deficit pass adds into the float target
         this.atlas = null;
         this.cols = this.rows = 0;
         this.mapDirs = [];                // per tile: the direction its map was drawn for
@@ -327,9 +328,8 @@ class Page {
                 floorY: {value: o.floor ? o.vertexData[1] : 0}, camRight: {value: new THREE.Vector3()},
                 camUp: {value: new THREE.Vector3()}, camForward: {value: new THREE.Vector3()},
                 tanHalf: {value: new THREE.Vector2()}, size: {value: new THREE.Vector2(this.width, this.height)},
-                flatE: {value: new THREE.Vector3()}, weakSH: {value: this.weakSH ? 1 : 0},
-                sh: {value: this.shCoeffs}, outIrradiance: {value: 0}, useHalf: {value: 0},
-                halfTex: {value: null}};
+                flatE: {value: new THREE.Vector3()}, invGround: {value: new THREE.Vector3()},
+                weakSH: {value: this.weakSH ? 1 : 0}, sh: {value: this.shCoeffs}};
             const m = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: LIT_VS,
                 fragmentShader: litShader(this.nmax, this.unroll), uniforms, side: THREE.DoubleSide});
             this.litMaterials.push(m);
@@ -344,10 +344,18 @@ class Page {
                 this.casters.add(c);
             }
         }
+        this.floor = scene.objects.find((o) => o.floor) || null;
+        this.footprints = null;
+        if (this.floor) {
+            const R = scene.bounds.radius * this.tile / (this.tile - 2 * MARGIN);
+            this.footprints = new Footprints(this.floor, casterSpheres(scene, 2 * (2 * R / this.tile)), BIAS);
+        }
+        this.groundE = [0, 0, 0];
         this.dummy = new THREE.OrthographicCamera();
         this.outMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: QUAD_VS,
             fragmentShader: OUT_FS, depthTest: false, depthWrite: false, uniforms: {
                 hdr: {value: this.hdr.texture}, plate: {value: null}, hasPlate: {value: 0}, exposure: {value: 1},
+                linearOut: {value: 0},
                 camRight: {value: new THREE.Vector3()}, camUp: {value: new THREE.Vector3()},
                 camForward: {value: new THREE.Vector3()}, tanHalf: {value: new THREE.Vector2()},
                 size: {value: new THREE.Vector2(this.width, this.height)}}});
@@ -397,6 +405,17 @@ class Page {
         this.strongLights = strong;
         this.updateShadows(strong);
         this.updateWeak(weak);
+        // the bare ground's irradiance E_without (strong + weak, no shadow) and each strong light's share of it
+        const eu = groundIrradiance(strong), ew = groundIrradiance(weak);
+        this.flatE = eu;
+        this.invGround = [0, 1, 2].map((i) => (eu[i] + ew[i] > 0 ? 1 / (eu[i] + ew[i]) : 0));
+        if (this.footprints && !this.groundLoop) {
+            const w = new Float32Array(3 * strong.length);
+            strong.forEach(([d, rgb], k) => {
+                for (let i = 0; i < 3; ++i) w[3 * k + i] = Math.max(d[1], 0) * rgb[i] * this.invGround[i];
+            });
+            this.footprints.update(strong.length, this.rowsData, w, this.cols);
+        }
     }
 
     layout(n) {
@@ -503,34 +522,6 @@ class Page {
         for (let i = 0; i < 9; ++i) this.shCoeffs[i].set(A[i] * c[i][0], A[i] * c[i][1], A[i] * c[i][2]);
     }
 
-    shadowRect(lights) {
-        // the pixels of the ground where a shadow can fall: the union over the strong lights of the caster
-        // sphere's shadow on the plane (a circle of radius R' / d.y about the centre's projection along d, R' the
-        // shadow map's half width: it holds the shadow and its filter margin), as a screen rectangle
-        const g = this.scene.objects.find((o) => o.floor);
-        if (!g || lights.length === 0) return null;
-        const h = g.vertexData[1], c = this.scene.bounds.centre;
-        const R = this.scene.bounds.radius * this.tile / (this.tile - 2 * MARGIN);
-        let x0 = Infinity, x1 = -Infinity, z0 = Infinity, z1 = -Infinity;
-        for (const [d] of lights) {
-            const t = (c[1] - h) / d[1], rad = R / d[1] + R;
-            x0 = Math.min(x0, c[0] - d[0] * t - rad); x1 = Math.max(x1, c[0] - d[0] * t + rad);
-            z0 = Math.min(z0, c[2] - d[2] * t - rad); z1 = Math.max(z1, c[2] - d[2] * t + rad);
-        }
-        let px0 = Infinity, px1 = -Infinity, py0 = Infinity, py1 = -Infinity;
-        const v = new THREE.Vector3();
-        for (const [x, z] of [[x0, z0], [x0, z1], [x1, z0], [x1, z1]]) {
-            v.set(x, h, z).applyMatrix4(this.camera.matrixWorldInverse);
-            if (v.z > -this.camera.near) return {x: 0, y: 0, w: this.width, h: this.height};   // behind: all
-            v.applyMatrix4(this.camera.projectionMatrix);
-            const sx = (v.x + 1) / 2 * this.width, sy = (v.y + 1) / 2 * this.height;
-            px0 = Math.min(px0, sx); px1 = Math.max(px1, sx); py0 = Math.min(py0, sy); py1 = Math.max(py1, sy);
-        }
-        const X0 = Math.max(0, Math.floor(px0) - 1), Y0 = Math.max(0, Math.floor(py0) - 1);
-        const X1 = Math.min(this.width, Math.ceil(px1) + 1), Y1 = Math.min(this.height, Math.ceil(py1) + 1);
-        return X1 > X0 && Y1 > Y0 ? {x: X0, y: Y0, w: X1 - X0, h: Y1 - Y0} : {x: 0, y: 0, w: 0, h: 0};
-    }
-
     async setPlate(blob) {
         if (!blob) return;
         const bitmap = await createImageBitmap(blob);
@@ -546,6 +537,8 @@ class Page {
     }
 
     drawLinear() {
+        // the objects (alpha 1) with the light loop, then the ground's shadow-catcher deficit (alpha 0) over the
+        // ground pixels they leave, into the linear target
         const r = this.renderer;
         for (const m of this.litMaterials) {
             const u = m.uniforms;
@@ -554,72 +547,28 @@ class Page {
             u.hasWeak.value = this.nWeak > 0 ? 1 : 0;
             u.nStrong.value = this.nStrong || 0;
             u.eye.value.copy(this.camera.position);
+            u.size.value.set(this.width, this.height);
+            u.flatE.value.set(...(this.flatE || [0, 0, 0]));
+            u.invGround.value.set(...(this.invGround || [0, 0, 0]));
             this.cameraBasis(u);
         }
         r.setRenderTarget(this.hdr);
         r.setClearColor(0x000000, 0);
         r.clear(true, true, false);
-        const floors = this.objects.children.filter((m) => m.userData.floor);
-        for (const m of this.litMaterials) {
-            m.uniforms.outIrradiance.value = 0; m.uniforms.useHalf.value = 0;
-            m.uniforms.halfTex.value = null;     // bound while drawing into it would be a feedback loop (no draw)
-            m.uniforms.size.value.set(this.width, this.height);
-        }
-        if (this.groundHalf && floors.length && this.strongLights) {
-            // the ground's strong irradiance (the light loop) at half resolution, then every object at full
-            // resolution, the ground reading that irradiance back bilinearly
-            for (const m of this.objects.children) m.visible = m.userData.floor;
-            for (const m of floors) {
-                const u = m.userData.material.uniforms;
-                u.outIrradiance.value = 1; u.flatE.value.set(0, 0, 0); u.size.value.set(this.half.width, this.half.height);
-            }
-            r.setRenderTarget(this.half);
-            r.clear(true, true, false);
-            r.render(this.objects, this.camera);
-            for (const m of floors) {
-                const u = m.userData.material.uniforms;
-                u.outIrradiance.value = 0; u.useHalf.value = 1; u.halfTex.value = this.half.texture;
-                u.nStrong.value = 0; u.size.value.set(this.width, this.height);
-            }
-            for (const m of this.objects.children) m.visible = true;
-            r.setRenderTarget(this.hdr);
-            r.render(this.objects, this.camera);
-            this.groundPixels = this.half.width * this.half.height;
-            return;
-        }
-        if (!this.groundSplit || floors.length === 0 || !this.strongLights) {
-            for (const m of this.litMaterials) m.uniforms.flatE.value.set(0, 0, 0);
-            r.render(this.objects, this.camera);
-            this.groundPixels = null;
-            return;
-        }
-        // the ground in two parts: everywhere its unshadowed irradiance (no light loop), then, inside the
-        // rectangle where a shadow can fall (shadowRect), the full shading drawn over it (same depth)
-        const rect = this.shadowRect(this.strongLights);
-        if (rect.w * rect.h >= 0.9 * this.width * this.height) {     // shadows reach nearly everywhere: one pass
-            for (const m of this.litMaterials) m.uniforms.flatE.value.set(0, 0, 0);
-            r.render(this.objects, this.camera);
-            this.groundPixels = this.width * this.height;
-            return;
-        }
-        const e = [0, 0, 0];
-        for (const [d, rgb] of this.strongLights) for (let i = 0; i < 3; ++i) e[i] += Math.max(d[1], 0) * rgb[i];
-        for (const m of floors) m.visible = false;
+        const loop = this.groundLoop || !this.footprints;
+        for (const m of this.objects.children) m.visible = loop || !m.userData.floor;
         r.render(this.objects, this.camera);
-        for (const m of this.objects.children) m.visible = !m.visible;
-        for (const m of floors) { const u = m.userData.material.uniforms; u.nStrong.value = 0; u.flatE.value.set(...e); }
-        r.render(this.objects, this.camera);
-        this.groundPixels = rect.w * rect.h;
-        if (rect.w > 0 && rect.h > 0) {
-            for (const m of floors) { const u = m.userData.material.uniforms; u.nStrong.value = this.nStrong; u.flatE.value.set(0, 0, 0); }
-            this.hdr.scissor.set(rect.x, rect.y, rect.w, rect.h);
-            this.hdr.scissorTest = true;
-            r.setRenderTarget(this.hdr);
-            r.render(this.objects, this.camera);
-            this.hdr.scissorTest = false;
-            r.setRenderTarget(this.hdr);
-        }
         for (const m of this.objects.children) m.visible = true;
+        if (this.profile) this.lapObjects = this.syncTime(this.hdr);
+        if (loop || !this.atlas || !this.footprints.quads) return;
+        const u = this.footprints.material.uniforms;
+        u.atlas.value = this.atlas.depthTexture;
+        u.grid.value.set(this.cols, this.rows);
+        u.tileSize.value = this.tile;
+        u.eye.value.copy(this.camera.position);
+        u.size.value.set(this.width, this.height);
+        this.cameraBasis(u);
+        r.render(this.footprints.scene, this.camera);
     }
 
     cameraBasis(u) {
@@ -651,19 +600,40 @@ class Page {
             gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, new Uint8Array(4));
     }
 
+    syncTime(target) {
+        this.sync(target);
+        return performance.now();
+    }
+
     draw(f) {
         // with profile set, the milliseconds of each pass (each ended by a read-back) go to this.times
-        const t = [performance.now()];
-        const lap = (target) => { if (this.profile) { this.sync(target); t.push(performance.now()); } };
+        const t0 = performance.now();
         this.setLights(f);
-        lap(this.atlas);
+        const t1 = this.profile ? this.syncTime(this.atlas) : 0;
         this.drawLinear();
-        lap(this.hdr);
+        const t2 = this.profile ? this.syncTime(this.hdr) : 0;
         this.drawOutput(f.ev);
         this.sync(null);
-        t.push(performance.now());
-        this.times = this.profile ? {lights: t[1] - t[0], shade: t[2] - t[1], output: t[3] - t[2],
-                                     maps: this.shadowMapsDrawn} : {total: t[1] - t[0], maps: this.shadowMapsDrawn};
+        const t3 = performance.now(), quads = this.footprints ? this.footprints.quads : 0;
+        this.times = this.profile ? {lights: t1 - t0, objects: this.lapObjects - t1, ground: t2 - this.lapObjects,
+                                     output: t3 - t2, maps: this.shadowMapsDrawn, quads}
+            : {total: t3 - t0, maps: this.shadowMapsDrawn, quads};
+    }
+
+    readComposite() {
+        // the output pass's linear radiance (objects, the plate darkened by the shadow catcher), float32 RGBA
+        if (!this.compositeTarget)
+            this.compositeTarget = new THREE.WebGLRenderTarget(this.width, this.height, {type: THREE.FloatType,
+                minFilter: THREE.NearestFilter, magFilter: THREE.NearestFilter, depthBuffer: false});
+        const u = this.outMaterial.uniforms;
+        u.linearOut.value = 1;
+        this.renderer.setRenderTarget(this.compositeTarget);
+        this.renderer.render(this.outScene, this.dummy);
+        u.linearOut.value = 0;
+        const px = new Float32Array(this.width * this.height * 4);
+        this.renderer.readRenderTargetPixels(this.compositeTarget, 0, 0, this.width, this.height, px);
+        this.renderer.setRenderTarget(null);
+        return px;
     }
 
     readLinear() {
@@ -715,6 +685,7 @@ async function main() {
     api.page = page;
     page.profile = new URLSearchParams(location.search).has('profile');
     api.readLinear = () => base64(new Uint8Array(page.readLinear().buffer));
+    api.readComposite = () => base64(new Uint8Array(page.readComposite().buffer));
     api.size = () => [page.width, page.height];
     api.setCamera = (origin, target, fov) => { page.setCamera(origin, target, fov); };
     api.lastFrame = () => page.frame && {frame: page.frame.frame, n: page.frame.n,
