@@ -31,7 +31,7 @@ def _rss_mib() -> float:
         return int(f.read().split()[1]) * 4096 / 2 ** 20
 
 
-def _scene(width, height, shadow_size):
+def _scene(width, height, shadow_size, n=72):
     from ..render import Camera
     from ..render.gl import builtin_scene, scene_bounds
     from ..serve import scene_payload
@@ -41,7 +41,7 @@ def _scene(width, height, shadow_size):
     camera = {"origin": list(cam.origin), "target": list(cam.target), "up": list(cam.up), "fov": cam.fov,
               "width": width, "height": height}
     bounds = scene_bounds(objects)
-    return objects, cam, scene_payload(objects, camera, bounds, shadow_size)
+    return objects, cam, scene_payload(objects, camera, bounds, shadow_size, extra={"n_strong": n})
 
 
 def _light_sets(source: str, n: int, weak: int, count: int) -> list:

@@ -72,8 +72,8 @@ def cmd_serve(args) -> int:
         raise EnvlightsError("envlights serve needs aiohttp: pip install 'envlights[serve]'") from None
     import asyncio
 
-    from ..serve import DEFAULT_HOST, MAX_PAGE_STRONG, FrameLights, Server, configure_log, is_loopback, scene_payload
-    from .video import _method_options, _source
+    from ..serve import DEFAULT_HOST, MAX_PAGE_STRONG, Server, configure_log, is_loopback, scene_payload
+    from .video import _method_options
 
     if args.n > MAX_PAGE_STRONG:
         raise EnvlightsError(f"-n {args.n}: the page takes at most {MAX_PAGE_STRONG} shadowed lights (use --weak for "
@@ -90,24 +90,33 @@ def cmd_serve(args) -> int:
         from ..errors import EnvlightsWarning
         warnings.warn(f"--host {host}: the page and the lights are open to every machine that reaches this "
                       f"address (no password, no TLS)", EnvlightsWarning, stacklevel=1)
-    objects, camera, bounds = scene_for(args)
-    scene = scene_payload(objects, camera, bounds, args.shadow_size)
     options = _method_options(args)
     stream_kw = {} if args.method is None else {"method": args.method}
-    lights = FrameLights(args.n, args.weak, filter=args.filter, **stream_kw, **options)
-    source = _source(args)
+
+    def stream():
+        # the stream's modules (scipy, numba: seconds) are imported here, in a thread, once the server answers:
+        # the page loads meanwhile (a thread started before the server would hold the import lock the server's
+        # own imports wait for); a bad option still ends the command with its one-line error
+        from ..serve import FrameLights
+        from .video import _source
+
+        return _source(args), FrameLights(args.n, args.weak, filter=args.filter, **stream_kw, **options)
+
+    objects, camera, bounds = scene_for(args)
+    scene = scene_payload(objects, camera, bounds, args.shadow_size, extra={"n_strong": args.n})
     configure_log()
 
     def on_status(status):
         print(f"envlights serve: source {status.state}: {status.message}", file=sys.stderr, flush=True)
 
-    server = Server(source, lights, scene, host=host, port=args.port, frames=args.frames, on_status=on_status)
+    server = Server(None, None, scene, host=host, port=args.port, frames=args.frames, on_status=on_status)
 
     async def run():
         await server.start()
         print(f"envlights serve: {server.url} ({args.n} shadowed + {args.weak} weak lights from {args.source}; "
               f"Ctrl-C stops)", flush=True)
         try:
+            server.start_producer(*await asyncio.get_running_loop().run_in_executor(None, stream))
             await server.wait()
         finally:
             await server.stop()

@@ -20,9 +20,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import EnvlightsError
-from ..lights import LightSet, progressive, split_map, split_threshold
-from ..temporal import LightStream
-from ..video import Frame
 from ._protocol import ENDED, encode_frame
 from ._tone import default_ev, tonemap_aces
 
@@ -65,6 +62,8 @@ class FrameLights:
     """
 
     def __init__(self, n: int, weak: int = 0, **stream_options):
+        from ..temporal import LightStream            # here, not at import: the server answers the page meanwhile
+
         if int(weak) != weak or weak < 0:
             raise EnvlightsError(f"--weak {weak}: must be an integer >= 0")
         self.n, self.weak = int(n), int(weak)
@@ -74,6 +73,9 @@ class FrameLights:
 
     def push(self, frame) -> list:
         """``[(LightSet, EnvMap)]`` the stream has ready after this frame (0 or 1 for the default stream)."""
+        from ..lights import progressive, split_map, split_threshold
+        from ..video import Frame
+
         env = frame.envmap
         weak = None
         if self.weak:
@@ -90,6 +92,8 @@ class FrameLights:
         return [self._combine(s) for s in self.stream.flush()]
 
     def _combine(self, strong):
+        from ..lights import LightSet
+
         env, weak = self.pending.pop(strong.frame, (None, None))
         for k in [k for k in self.pending if k < strong.frame]:
             del self.pending[k]

@@ -42,10 +42,11 @@ class Server:
 
     Parameters
     ----------
-    source : FrameSource
-        Frames (:func:`envlights.video.open_source`); opened by the producer thread, closed when it ends.
-    lights : FrameLights
-        The light sets of the frames.
+    source : FrameSource or None
+        Frames (:func:`envlights.video.open_source`); opened by the producer thread, closed when it ends. None:
+        given later to :meth:`start_producer` (the page is served meanwhile).
+    lights : FrameLights or None
+        The light sets of the frames (None: given to :meth:`start_producer`).
     scene : bytes
         ``/scene.bin`` (:func:`._scene.scene_payload`).
     host, port : str, int
@@ -92,8 +93,13 @@ class Server:
             raise EnvlightsError(f"{self.host}:{self.port}: cannot listen ({exc.strerror or exc})") from None
         self.port = int(self.runner.addresses[0][1])
         self.app.hosts = allowed_hosts(self.host, self.port)
-        self.producer = Producer(self.source, self.lights, self._publish, self._status, frames=self.frames,
-                                 pace=self.pace)
+        if self.source is not None and self.lights is not None:
+            self.start_producer(self.source, self.lights)
+
+    def start_producer(self, source, lights) -> None:
+        """Start making the frames of ``source`` with ``lights`` (on the loop, after :meth:`start`)."""
+        self.source, self.lights = source, lights
+        self.producer = Producer(source, lights, self._publish, self._status, frames=self.frames, pace=self.pace)
         self.producer.start()
 
     def _call(self, fn, *args) -> None:

@@ -317,8 +317,10 @@ class Page {
         this.atlas = null;
         this.cols = this.rows = 0;
         this.mapDirs = [];                // per tile: the direction its map was drawn for
-        this.rowsData = new Float32Array(20 * 8);
-        this.nmax = 8;
+        // the strong lights the shader is compiled for (a multiple of 8): the server's -n from the start, so that the
+        // shaders compile before the first frame (precompile) and not again when it comes
+        this.nmax = 8 * Math.ceil(Math.max(1, Math.min(scene.n_strong || 8, 1024)) / 8);
+        this.rowsData = new Float32Array(20 * this.nmax);
         this.nWeak = 0;
         this.camera = new THREE.PerspectiveCamera(50, this.width / this.height, 0.1, 1000);
         this.orbit = null;
@@ -615,6 +617,15 @@ class Page {
             gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, new Uint8Array(4));
     }
 
+    precompile() {
+        // every program of the page, compiled while the first frame is on its way
+        const r = this.renderer;
+        r.compile(this.objects, this.camera);
+        r.compile(this.casters, this.dummy);
+        if (this.footprints) r.compile(this.footprints.scene, this.camera);
+        r.compile(this.outScene, this.dummy);
+    }
+
     syncTime(target) {
         this.sync(target);
         return performance.now();
@@ -724,6 +735,7 @@ async function main() {
     const ws = new WebSocket(`ws://${location.host}/ws`);
     ws.binaryType = 'arraybuffer';
     api.socket = ws;
+    page.precompile();
     let bitmap = null;
     const times = [];
     const drawPending = async () => {
