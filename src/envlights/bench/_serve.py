@@ -3,13 +3,16 @@
 For each size: the native renderer's fps (:class:`envlights.render.gl.Renderer`, Mesa llvmpipe; the stream's light
 sets, weak lights unshadowed as on the page), then one page on a live stream (a synthetic source played at its
 frame rate): the page's drawn fps and the latency from the frame's capture to its drawing (p50, p95, from the
-page's own reports), the frames' order, and the page's own draw time per pass for its variants (every shadow map
-redrawn each frame, the unrolled light loop). Then 8 pages at once on one stream at the smallest size, and a
-client that never reads: the stream's fps beside one page's and the growth of this process's memory.
+page's own reports), the frames' order, and the page's own draw time per pass for its variants (:data:`VARIANTS`:
+what each of the page's speed-ups gives). Then 8 pages at once on one stream at the first (full) size, and a
+client that never reads: the stream's fps beside one page's and the growth of this process's memory. Last, the
+first frame: ``envlights serve SOURCE`` started as a command, the page opened as soon as it prints its address,
+the seconds from the command's start to the page's first drawn frame.
 
 Floors (issue 18): 640 x 360: page fps >= 0.8 x native; 320 x 240: page fps >= 10; p95 latency <= 2 frame times
 + 100 ms; no frame out of order; 8 pages: stream fps within 10 % of one page's; the paused client: memory growth
-<= 50 MiB. Timings are wall clock and move with the machine's load (printed beside them).
+<= 50 MiB; the first frame drawn within 5 s of the command. Timings are wall clock and move with the machine's
+load (printed beside them).
 """
 from __future__ import annotations
 
@@ -19,9 +22,13 @@ import time
 import numpy as np
 
 #: The page's variants timed: (name, query); the first is the page as served.
-VARIANTS = (("as served", ""), ("every map redrawn", "&redraw=all"), ("ground full resolution", "&ground=full"),
-            ("ground split by rect", "&ground=split"), ("weak lights as table", "&weak=table"),
-            ("unrolled light loop", "&unroll=1&ground=full"))
+VARIANTS = (("as served", ""), ("every map redrawn", "&redraw=all"), ("ground by the light loop", "&ground=loop"),
+            ("PCF on the objects", "&pcf=4"), ("weak lights as table", "&weak=table"),
+            ("loop ground + PCF objects", "&ground=loop&pcf=4"))
+#: Passes of the page's profile (milliseconds each, ended by a read-back).
+PASSES = ("lights", "objects", "ground", "output")
+#: The first frame's floor of issue 18 (seconds from the command to the page's first drawn frame).
+FIRST_FRAME_FLOOR_S = 5.0
 #: Sizes of the table (the issue's floors are for these two).
 SERVE_SIZES = ((640, 360), (320, 240))
 
@@ -92,8 +99,8 @@ def page_draw_ms(browser, url: str, sets, query: str = "") -> dict:
     rows = [page.evaluate("(s) => window.envlights.drawSet(s)", _set_arg(ls)) for ls in sets]
     page.close()
     rows = rows[1:]                                              # the first: shaders compiled, every map drawn
-    return {k: float(np.median([r[k] for r in rows])) for k in ("lights", "shade", "output", "maps")} | \
-        {"total": float(np.median([r["lights"] + r["shade"] + r["output"] for r in rows]))}
+    return {k: float(np.median([r[k] for r in rows])) for k in (*PASSES, "maps", "quads")} | \
+        {"total": float(np.median([sum(r[k] for k in PASSES) for r in rows]))}
 
 
 def _stream_page(browser, url: str, frames: int):
@@ -108,13 +115,16 @@ def _stream_page(browser, url: str, frames: int):
 def _page_stats(page, skip: int) -> dict:
     """fps, latency p50 / p95 (capture to drawn) and order of the frames a page drew after its first ``skip``."""
     rows = page.evaluate("window.envlights.reports")[skip:]
+    steps = np.array(page.evaluate("window.envlights.steps")[skip:] or [[np.nan] * 3])
     frames = [r[0] for r in rows]
     drawn = np.array([r[2] for r in rows])
     latency = np.array([r[2] - r[1] for r in rows]) * 1e3
     fps = (len(rows) - 1) / (drawn[-1] - drawn[0]) if len(rows) > 1 and drawn[-1] > drawn[0] else 0.0
     return {"fps": fps, "latency_p50_ms": float(np.percentile(latency, 50)) if len(rows) else float("nan"),
             "latency_p95_ms": float(np.percentile(latency, 95)) if len(rows) else float("nan"),
-            "in_order": frames == sorted(set(frames)), "frames": len(rows)}
+            "in_order": frames == sorted(set(frames)), "frames": len(rows),
+            "plate_ms": float(np.median(steps[:, 0])), "draw_ms": float(np.median(steps[:, 1])),
+            "map_ms": float(np.median(steps[:, 2]))}
 
 
 def _paused_client(port: int):
@@ -141,7 +151,7 @@ def serve_bench(source: str = "synthetic:moving-light", n: int = 72, weak: int =
         browser = pw.chromium.launch(executable_path=exe, args=chromium_args(angle))
         try:
             for width, height in sizes:
-                objects, cam, scene = _scene(width, height, shadow_size)
+                objects, cam, scene = _scene(width, height, shadow_size, n)
                 row = {"size": f"{width}x{height}", "native_fps": native_fps(objects, cam, sets, shadow_size)}
                 log(f"  {row['size']}: native {row['native_fps']:.2f} fps")
                 with BackgroundServer(open_source(live), FrameLights(n, weak), scene) as server:
@@ -156,11 +166,44 @@ def serve_bench(source: str = "synthetic:moving-light", n: int = 72, weak: int =
                 log(f"  {row['size']}: page {row['fps']:.2f} fps, latency p50 {row['latency_p50_ms']:.0f} ms, "
                     f"p95 {row['latency_p95_ms']:.0f} ms, stream {row['stream_fps']:.1f} fps")
                 rows.append(row)
-            many = _many_pages(browser, source=live, n=n, weak=weak, size=sizes[-1], pages=pages, frames=frames,
+            many = _many_pages(browser, source=live, n=n, weak=weak, size=sizes[0], pages=pages, frames=frames,
                                shadow_size=shadow_size, log=log)
+            first = first_frame(browser, source, n, weak, sizes[0])
+            log(f"  first frame: {first['first_drawn_s']:.2f} s from the command (address printed at "
+                f"{first['url_s']:.2f} s, page ready at {first['ready_s']:.2f} s, its first draw {first['draw_ms']:.0f} ms)")
         finally:
             browser.close()
-    return {"rows": rows, "many": many, "floors": floors(rows, many), "angle": angle}
+    return {"rows": rows, "many": many, "first": first, "floors": floors(rows, many, first), "angle": angle}
+
+
+def first_frame(browser, source: str, n: int, weak: int, size) -> dict:
+    """``envlights serve SOURCE`` as a command (this interpreter, a free port), the page opened when it prints its
+    address: seconds from the command's start to the address, the page's script ready and its first drawn frame."""
+    import os
+    import subprocess
+    import sys
+
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "envlights", "serve", source, "--port", "0", "-n", str(n),
+                             "--weak", str(weak), "--size", f"{size[0]}x{size[1]}"], stdin=subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=dict(os.environ))
+    try:
+        line = proc.stdout.readline()
+        out = {"url_s": time.perf_counter() - t0}
+        url = line.split()[2]
+        page = browser.new_page()
+        page.set_default_timeout(600_000)
+        page.goto(url)
+        page.wait_for_function("window.envlights && window.envlights.ready")
+        out["ready_s"] = time.perf_counter() - t0
+        page.evaluate("window.envlights.waitDrawn(1)")
+        out["first_drawn_s"] = time.perf_counter() - t0
+        out["draw_ms"] = float(page.evaluate("window.envlights.reports[0][3]"))
+        page.close()
+    finally:
+        proc.terminate()
+        proc.wait()
+    return out
 
 
 def _many_pages(browser, source, n, weak, size, pages, frames, shadow_size, log) -> dict:
@@ -195,7 +238,7 @@ def _stream_while(server, page, frames: int) -> float:
     return (server.hub.published - published) / (time.perf_counter() - t)
 
 
-def floors(rows, many) -> list:
+def floors(rows, many, first=None) -> list:
     """``[(what, measured, floor, passed)]`` of the issue's floors."""
     out = []
     for row in rows:
@@ -213,6 +256,9 @@ def floors(rows, many) -> list:
     out.append((f"{many['pages']} pages: frames in order", float(many["in_order"]), 1.0, many["in_order"]))
     out.append(("paused client: memory growth <= 50 MiB", many["paused_rss_growth_mib"], 50.0,
                 many["paused_rss_growth_mib"] <= 50.0))
+    if first is not None:
+        out.append(("first frame drawn within 5 s of the command (s)", first["first_drawn_s"], FIRST_FRAME_FLOOR_S,
+                    first["first_drawn_s"] <= FIRST_FRAME_FLOOR_S))
     return out
 
 
@@ -224,16 +270,26 @@ def format_serve(result: dict, load: str) -> str:
     for r in result["rows"]:
         lines.append(f"{r['size']:>9} {r['native_fps']:>10.2f} {r['fps']:>9.2f} {r['latency_p50_ms']:>8.0f} "
                      f"{r['latency_p95_ms']:>8.0f} {r['stream_fps']:>10.1f} {str(r['in_order']):>8}")
-    lines += ["", "page draw, ms a frame (median; lights = shadow maps + weak table, shade = the object pass):"]
+    lines += ["", "streamed, ms a frame (median): plate (JPEG decode + texture), draw, lights' map (the small lat-long)"]
+    for r in result["rows"]:
+        lines.append(f"{r['size']:>9} plate {r['plate_ms']:6.1f}  draw {r['draw_ms']:7.1f}  map {r['map_ms']:6.1f}")
+    lines += ["", "page draw, ms a frame (median; lights = shadow maps + weak lights, objects = their light loop, "
+                  "ground = the shadow catcher's deficit, output = tone map over the plate):"]
     for r in result["rows"]:
         for key, v in r.items():
             if key.startswith("draw_ms["):
-                lines.append(f"{r['size']:>9} {key[8:-1]:<22} total {v['total']:7.1f}  lights {v['lights']:7.1f}  "
-                             f"shade {v['shade']:7.1f}  output {v['output']:6.1f}  maps redrawn {v['maps']:.0f}")
+                lines.append(f"{r['size']:>9} {key[8:-1]:<26} total {v['total']:7.1f}  lights {v['lights']:6.1f}  "
+                             f"objects {v['objects']:7.1f}  ground {v['ground']:6.1f}  output {v['output']:5.1f}  "
+                             f"maps redrawn {v['maps']:.0f}  ground quads {v['quads']:.0f}")
     m = result["many"]
     lines += ["", f"{m['pages']} pages at {m['size']}: stream {m['stream_fps_n']:.1f} fps (one page {m['stream_fps_1']:.1f}), "
                   f"page fps {', '.join(f'{v:.1f}' for v in m['page_fps_n'])}; paused client: memory +"
-                  f"{m['paused_rss_growth_mib']:.1f} MiB", "", "floors:"]
+                  f"{m['paused_rss_growth_mib']:.1f} MiB"]
+    if result.get("first"):
+        f = result["first"]
+        lines.append(f"first frame: {f['first_drawn_s']:.2f} s from the command (address at {f['url_s']:.2f} s, page "
+                     f"ready at {f['ready_s']:.2f} s, first draw {f['draw_ms']:.0f} ms)")
+    lines += ["", "floors:"]
     for what, value, floor, ok in result["floors"]:
         lines.append(f"  {'PASS' if ok else 'FAIL'}  {what}: {value:.2f} (floor {floor:.2f})")
     return "\n".join(lines)

@@ -328,7 +328,7 @@ class Page {
         this.shadowMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: SHADOW_VS,
             fragmentShader: 'out vec4 c; void main() { c = vec4(1.0); }',
             uniforms: {row0: {value: new THREE.Vector4()}, row1: {value: new THREE.Vector4()},
-                       row2: {value: new THREE.Vector4()}}, side: THREE.DoubleSide});
+                       row2: {value: new THREE.Vector4()}}, side: THREE.DoubleSide, colorWrite: false});
         this.casters = new THREE.Scene();
         this.objects = new THREE.Scene();
         this.litMaterials = [];
@@ -364,6 +364,9 @@ class Page {
             this.footprints = new Footprints(this.floor, casterSpheres(scene, 2 * (2 * R / this.tile)), BIAS);
         }
         this.groundE = [0, 0, 0];
+        this.prepass = q.get('prepass') !== '0';
+        this.depthMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: LIT_VS,
+            fragmentShader: 'out vec4 c; void main() { c = vec4(0.0); }', side: THREE.DoubleSide, colorWrite: false});
         this.dummy = new THREE.OrthographicCamera();
         this.outMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: QUAD_VS,
             fragmentShader: OUT_FS, depthTest: false, depthWrite: false, uniforms: {
@@ -570,6 +573,13 @@ class Page {
         r.clear(true, true, false);
         const loop = this.groundLoop || !this.footprints;
         for (const m of this.objects.children) m.visible = loop || !m.userData.floor;
+        if (this.prepass) {
+            // depth first: the light loop then runs once per pixel, not for the hidden fragments drawn before the
+            // nearest (both faces of closed meshes are drawn)
+            this.objects.overrideMaterial = this.depthMaterial;
+            r.render(this.objects, this.camera);
+            this.objects.overrideMaterial = null;
+        }
         r.render(this.objects, this.camera);
         for (const m of this.objects.children) m.visible = true;
         if (this.profile) this.lapObjects = this.syncTime(this.hdr);
@@ -691,7 +701,7 @@ function base64(bytes) {
 }
 
 async function main() {
-    const api = window.envlights = {drawn: [], reports: [], status: 'connecting', message: '', waiting: [], frames: 0,
+    const api = window.envlights = {drawn: [], reports: [], steps: [], status: 'connecting', message: '', waiting: [], frames: 0,
                                     received: 0};
     const notify = () => { const w = api.waiting; api.waiting = []; for (const fn of w) fn(); };
     api.nextDrawn = () => new Promise((resolve) => api.waiting.push(resolve));
@@ -749,6 +759,7 @@ async function main() {
                     if (ws.readyState === 1) ws.send(JSON.stringify({type: 'skipped', frame: f.frame}));
                     continue;
                 }
+                const tp = performance.now();
                 await page.setPlate(f.plate);
                 if (f.plate) bitmap = page.plateTexture.image;
                 const t0 = performance.now();
@@ -767,7 +778,10 @@ async function main() {
                 api.last = {frame: f.frame, ms, latency, fps, times: page.times};
                 $('info').textContent = `frame ${f.frame} · ${f.nStrong} shadowed + ${f.n - f.nStrong} weak lights · ` +
                     `stream ${f.fps.toFixed(1)} fps · page ${fps.toFixed(1)} fps · latency ${latency.toFixed(0)} ms`;
+                const tm = performance.now();
                 drawMap($('map'), bitmap, f);
+                api.steps.push([t0 - tp, ms, performance.now() - tm]);   // plate decode, draw, lights' map (ms)
+                if (api.steps.length > 4096) api.steps.shift();
                 if (ws.readyState === 1)
                     ws.send(JSON.stringify({type: 'drawn', frame: f.frame, capture_time: f.captureTime,
                                             drawn_time: now, ms}));
