@@ -90,17 +90,30 @@ def _set_arg(ls) -> dict:
             "strong": strong.astype(float).tolist()}
 
 
-def page_draw_ms(browser, url: str, sets, query: str = "") -> dict:
-    """The page's own milliseconds a frame (median, each pass ended by a read-back) for ``sets`` drawn in turn."""
-    page = browser.new_page()
-    page.set_default_timeout(600_000)
-    page.goto(url + "?nows=1&profile=1" + query)
-    page.wait_for_function("window.envlights && window.envlights.ready")
-    rows = [page.evaluate("(s) => window.envlights.drawSet(s)", _set_arg(ls)) for ls in sets]
-    page.close()
-    rows = rows[1:]                                              # the first: shaders compiled, every map drawn
-    return {k: float(np.median([r[k] for r in rows])) for k in (*PASSES, "maps", "quads")} | \
-        {"total": float(np.median([sum(r[k] for k in PASSES) for r in rows]))}
+def page_draw_ms(browser, url: str, sets, variants=VARIANTS) -> dict:
+    """The page's own milliseconds a frame (median, each pass ended by a read-back) for ``sets`` drawn in turn, per
+    variant ``{name: {pass: ms}}``: one page per variant, the variants taking turns at each light set (so that a
+    change of the machine's load falls on all of them alike)."""
+    pages = []
+    for _, query in variants:
+        page = browser.new_page()
+        page.set_default_timeout(600_000)
+        page.goto(url + "?nows=1&profile=1" + query)
+        page.wait_for_function("window.envlights && window.envlights.ready")
+        pages.append(page)
+    rows = [[] for _ in variants]
+    for ls in sets:
+        arg = _set_arg(ls)
+        for k, page in enumerate(pages):
+            rows[k].append(page.evaluate("(s) => window.envlights.drawSet(s)", arg))
+    for page in pages:
+        page.close()
+    out = {}
+    for (name, _), r in zip(variants, rows):
+        r = r[1:]                                                # the first: shaders compiled, every map drawn
+        out[name] = {k: float(np.median([x[k] for x in r])) for k in (*PASSES, "maps", "quads")} | \
+            {"total": float(np.median([sum(x[k] for k in PASSES) for x in r]))}
+    return out
 
 
 def _stream_page(browser, url: str, frames: int):
@@ -144,7 +157,7 @@ def serve_bench(source: str = "synthetic:moving-light", n: int = 72, weak: int =
     from ..video import open_source
 
     exe = find_chromium()
-    sets = _light_sets(source, n, weak, 6)
+    sets = _light_sets(source, n, weak, 8)
     live = f"{source}{'&' if '?' in source else '?'}frames=1000000"
     rows = []
     with sync_playwright() as pw:
@@ -155,9 +168,9 @@ def serve_bench(source: str = "synthetic:moving-light", n: int = 72, weak: int =
                 row = {"size": f"{width}x{height}", "native_fps": native_fps(objects, cam, sets, shadow_size)}
                 log(f"  {row['size']}: native {row['native_fps']:.2f} fps")
                 with BackgroundServer(open_source(live), FrameLights(n, weak), scene) as server:
-                    for name, query in VARIANTS:
-                        row[f"draw_ms[{name}]"] = page_draw_ms(browser, server.url, sets, query)
-                        log(f"  {row['size']}: page draw ({name}) {row[f'draw_ms[{name}]']}")
+                    for name, v in page_draw_ms(browser, server.url, sets).items():
+                        row[f"draw_ms[{name}]"] = v
+                        log(f"  {row['size']}: page draw ({name}) " + ", ".join(f"{k} {x:.0f}" for k, x in v.items()))
                     page = _stream_page(browser, server.url, frames)
                     skip = len(page.evaluate("window.envlights.reports"))
                     row["stream_fps"] = _stream_while(server, page, frames)
@@ -210,7 +223,7 @@ def _many_pages(browser, source, n, weak, size, pages, frames, shadow_size, log)
     from ..serve import BackgroundServer, FrameLights
     from ..video import open_source
 
-    _, _, scene = _scene(*size, shadow_size)
+    _, _, scene = _scene(*size, shadow_size, n)
     out = {"size": f"{size[0]}x{size[1]}", "pages": pages}
     with BackgroundServer(open_source(source), FrameLights(n, weak), scene) as server:
         rss0 = _rss_mib()
@@ -223,13 +236,69 @@ def _many_pages(browser, source, n, weak, size, pages, frames, shadow_size, log)
         out["page_fps_n"] = [p["fps"] for p in per_page]
         out["in_order"] = all(p["in_order"] for p in per_page)
         out["paused_rss_growth_mib"] = _rss_mib() - rss0
-        for p in [one, *others]:
+        for p in others:
             p.close()
+        # the server's own cost of more pages, without their drawing on these same cores: the other pages as
+        # clients that answer every frame at once
+        clients = _FastClients(server.port, pages - 1)
+        out["stream_fps_clients"] = _stream_while(server, one, frames)
+        out["client_frames"] = clients.stop()
+        one.close()
         paused.close()
     log(f"  {pages} pages at {out['size']}: stream {out['stream_fps_n']:.1f} fps (one page: {out['stream_fps_1']:.1f}); "
         f"page fps {', '.join(f'{v:.1f}' for v in out['page_fps_n'])}; memory growth with a paused client "
-        f"{out['paused_rss_growth_mib']:.1f} MiB")
+        f"{out['paused_rss_growth_mib']:.1f} MiB; one page + {pages - 1} clients answering at once: stream "
+        f"{out['stream_fps_clients']:.1f} fps ({out['client_frames']} frames taken)")
     return out
+
+
+class _FastClients:
+    """``count`` WebSocket clients (aiohttp, a thread and loop of their own) that answer every frame at once."""
+
+    def __init__(self, port: int, count: int):
+        import asyncio
+        import threading
+
+        self.frames = 0
+        self.loop = asyncio.new_event_loop()
+        self.thread = threading.Thread(target=self.loop.run_forever, name="envlights-bench-clients", daemon=True)
+        self.thread.start()
+
+        async def start():
+            self.task = asyncio.ensure_future(self._run(port, count))
+        asyncio.run_coroutine_threadsafe(start(), self.loop).result()
+
+    async def _run(self, port: int, count: int) -> None:
+        import asyncio
+        import json
+        import struct
+
+        import aiohttp
+
+        async def one(session):
+            async with session.ws_connect(f"http://127.0.0.1:{port}/ws") as ws:
+                async for msg in ws:
+                    if msg.type == aiohttp.WSMsgType.BINARY:
+                        frame, t = struct.unpack_from("<Id", msg.data, 8)
+                        self.frames += 1
+                        await ws.send_str(json.dumps({"type": "drawn", "frame": frame, "capture_time": t,
+                                                      "drawn_time": t, "ms": 0.0}))
+
+        async with aiohttp.ClientSession() as session:
+            await asyncio.gather(*(one(session) for _ in range(count)))
+
+    def stop(self) -> int:
+        """End the clients; the frames they took in all."""
+        import asyncio
+
+        async def cancel():
+            self.task.cancel()
+            await asyncio.gather(self.task, return_exceptions=True)
+        asyncio.run_coroutine_threadsafe(cancel(), self.loop).result()
+        self.loop.call_soon_threadsafe(self.loop.stop)
+        self.thread.join()
+        self.loop.close()
+        return self.frames
 
 
 def _stream_while(server, page, frames: int) -> float:
@@ -254,6 +323,9 @@ def floors(rows, many, first=None) -> list:
     ratio = many["stream_fps_n"] / many["stream_fps_1"] if many["stream_fps_1"] > 0 else 0.0
     out.append((f"{many['pages']} pages: stream fps / one page's within 10 %", ratio, 0.9, ratio >= 0.9))
     out.append((f"{many['pages']} pages: frames in order", float(many["in_order"]), 1.0, many["in_order"]))
+    ratio = many["stream_fps_clients"] / many["stream_fps_1"] if many["stream_fps_1"] > 0 else 0.0
+    out.append((f"1 page + {many['pages'] - 1} clients that draw nothing: stream fps / one page's within 10 %", ratio,
+                0.9, ratio >= 0.9))
     out.append(("paused client: memory growth <= 50 MiB", many["paused_rss_growth_mib"], 50.0,
                 many["paused_rss_growth_mib"] <= 50.0))
     if first is not None:
@@ -284,7 +356,8 @@ def format_serve(result: dict, load: str) -> str:
     m = result["many"]
     lines += ["", f"{m['pages']} pages at {m['size']}: stream {m['stream_fps_n']:.1f} fps (one page {m['stream_fps_1']:.1f}), "
                   f"page fps {', '.join(f'{v:.1f}' for v in m['page_fps_n'])}; paused client: memory +"
-                  f"{m['paused_rss_growth_mib']:.1f} MiB"]
+                  f"{m['paused_rss_growth_mib']:.1f} MiB; 1 page + {m['pages'] - 1} clients answering every frame "
+                  f"at once (the server's own cost): stream {m['stream_fps_clients']:.1f} fps"]
     if result.get("first"):
         f = result["first"]
         lines.append(f"first frame: {f['first_drawn_s']:.2f} s from the command (address at {f['url_s']:.2f} s, page "

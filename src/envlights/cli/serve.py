@@ -1,8 +1,9 @@
 """``envlights serve SOURCE``: the captured lighting relighting an object live in a web page (issue 18).
 
 The same sources and default stream as ``envlights video``; the page (``http://127.0.0.1:8765/``) draws the
-object (the demo scene of ``envlights render`` without ``--mesh``) on a ground plane, lit by each frame's strong
-lights with shadows and its weak lights without, over the frame's plate, tone-mapped as ``render`` does. The light
+object (the demo scene of ``envlights render`` without ``--mesh``) lit by each frame's strong lights with shadows
+and its weak lights without, over the frame's plate, its ground a shadow catcher (the plate darkened by the
+objects' shadows, as ``envlights composite`` does), tone-mapped as ``render`` does. The light
 sets also go to ``GET /lights/latest.json`` and the Server-Sent Events of ``/lights/stream``.
 """
 from __future__ import annotations

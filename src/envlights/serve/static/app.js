@@ -3,12 +3,15 @@
 // Per frame (a binary WebSocket message, see envlights/serve/_protocol.py):
 //  1. shadow atlas: one orthographic depth map per strong light, tile k of a cols x rows atlas (as the native
 //     renderer, envlights/render/gl/_shadows.py), redrawn only for the lights that moved;
-//  2. weak table: the weak lights' irradiance sum_j max(0, n.d_j) rgb_j over the octahedral square of normals
-//     (res^2 texels + a one-texel border), one pass over the lights, looked up bilinearly per pixel;
-//  3. shading: every object with one ShaderMaterial, a loop over the strong lights (hardware PCF lookup of the
-//     atlas, slope-scaled bias) plus the weak table, into a linear float target (alpha: 1 object, 0 background);
-//  4. output: the linear radiance times 2^EV, the ACES fit (Narkowicz 2015) clamped, the sRGB OETF -- the tone
-//     map of `envlights render` -- over the frame's plate (sent already tone-mapped as JPEG).
+//  2. weak lights: their irradiance as order-2 spherical harmonics (or ?weak=table: the octahedral table of the
+//     native renderer);
+//  3. objects: a depth pre-pass, then one ShaderMaterial per object, a loop over the strong lights (the atlas's
+//     nearest texel compared, slope-scaled bias) plus the weak lights, into a linear float target (alpha 1);
+//  4. ground: a shadow catcher (ground.js): the deficit 1 - E_with / E_without added up light by light over each
+//     light's shadow ellipses only (hardware PCF), into the same target (alpha 0);
+//  5. output: objects as linear radiance times 2^EV, the ACES fit (Narkowicz 2015) clamped, the sRGB OETF -- the
+//     tone map of `envlights render` -- elsewhere the frame's plate (sent tone-mapped as JPEG), on the ground
+//     darkened by the ratio in linear radiance (the plate through the inverse tone map), as `envlights composite`.
 import * as THREE from './three.module.js';
 import {Footprints, UNTONEMAP, casterSpheres, groundIrradiance} from './ground.js';
 
@@ -308,7 +311,8 @@ class Page {
                                                  THREE.FloatType);
         this.weakTexture.minFilter = this.weakTexture.magFilter =
             this.floatLinear ? THREE.LinearFilter : THREE.NearestFilter;
-        this.floatBlend = r.extensions.has('EXT_float_blend');     // the deficit pass adds into the float target
+        // the deficit pass adds into the float target: without float blending the light loop does the ground
+        if (!r.extensions.has('EXT_float_blend')) this.groundLoop = true;
         const gl = r.getContext(), pcf = this.pcfSampler = gl.createSampler();
         for (const [k, v] of [[gl.TEXTURE_MIN_FILTER, gl.LINEAR], [gl.TEXTURE_MAG_FILTER, gl.LINEAR],
                               [gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE], [gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE],
