@@ -5,10 +5,10 @@
 //     renderer, envlights/render/gl/_shadows.py), redrawn only for the lights that moved;
 //  2. weak lights: their irradiance as order-2 spherical harmonics (or ?weak=table: the octahedral table of the
 //     native renderer);
-//  3. objects: a depth pre-pass, then one ShaderMaterial per object, a loop over the strong lights (the atlas's
-//     nearest texel compared, slope-scaled bias) plus the weak lights, into a linear float target (alpha 1);
+//  3. objects: a depth pre-pass, then one ShaderMaterial per object, a loop over the strong lights (hardware PCF
+//     lookup of the atlas, slope-scaled bias) plus the weak lights, into a linear float target (alpha 1);
 //  4. ground: a shadow catcher (ground.js): the deficit 1 - E_with / E_without added up light by light over each
-//     light's shadow ellipses only (hardware PCF), into the same target (alpha 0);
+//     light's shadow ellipses only, into the same target (alpha 0);
 //  5. output: objects as linear radiance times 2^EV, the ACES fit (Narkowicz 2015) clamped, the sRGB OETF -- the
 //     tone map of `envlights render` -- elsewhere the frame's plate (sent tone-mapped as JPEG), on the ground
 //     darkened by the ratio in linear radiance (the plate through the inverse tone map), as `envlights composite`.
@@ -281,12 +281,6 @@ class Page {
         this.height = size ? +size[2] : scene.camera.height;
         this.tile = +(q.get('shadow') || scene.shadow_size);
         this.unroll = q.get('unroll') === '1';
-        // shadow lookups on the objects: the nearest texel compared (default: 2.4 x faster shading on llvmpipe than
-        // hardware PCF, the objects' relative RMS from the native renderer unchanged, 0.27 %), or ?pcf=4 hardware
-        // PCF (the 2 x 2 texels around the point compared and filtered, as the native renderer). The ground's
-        // shadows always take PCF (a sampler object over the same atlas): with the nearest texel the shadows'
-        // edges differ from the native composite by 5.5 % RMS over the shadows, 0.4 % with PCF
-        this.pcf = q.get('pcf') === '4' ? 4 : 1;
         this.redrawAll = q.get('redraw') === 'all';        // every shadow map every frame (to measure the saving)
         // weak lights as order-2 SH (default: measured 2.7 x cheaper than the table for 5000 lights, 0.3 % relative
         // RMS from it on the demo scene), or ?weak=table: the octahedral table the native renderer uses
@@ -313,11 +307,6 @@ class Page {
             this.floatLinear ? THREE.LinearFilter : THREE.NearestFilter;
         // the deficit pass adds into the float target: without float blending the light loop does the ground
         if (!r.extensions.has('EXT_float_blend')) this.groundLoop = true;
-        const gl = r.getContext(), pcf = this.pcfSampler = gl.createSampler();
-        for (const [k, v] of [[gl.TEXTURE_MIN_FILTER, gl.LINEAR], [gl.TEXTURE_MAG_FILTER, gl.LINEAR],
-                              [gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE], [gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE],
-                              [gl.TEXTURE_COMPARE_MODE, gl.COMPARE_REF_TO_TEXTURE], [gl.TEXTURE_COMPARE_FUNC, gl.LEQUAL]])
-            gl.samplerParameteri(pcf, k, v);
         this.atlas = null;
         this.cols = this.rows = 0;
         this.mapDirs = [];                // per tile: the direction its map was drawn for
@@ -444,7 +433,7 @@ class Page {
         if (this.atlas) this.atlas.dispose();
         const depth = new THREE.DepthTexture(cols * this.tile, rows * this.tile, THREE.UnsignedIntType);
         depth.compareFunction = THREE.LessEqualCompare;
-        depth.minFilter = depth.magFilter = this.pcf === 1 ? THREE.NearestFilter : THREE.LinearFilter;
+        depth.minFilter = depth.magFilter = THREE.LinearFilter;     // hardware PCF, as the native renderer
         this.atlas = new THREE.WebGLRenderTarget(cols * this.tile, rows * this.tile, {depthTexture: depth,
             depthBuffer: true, type: THREE.UnsignedByteType, minFilter: THREE.NearestFilter,
             magFilter: THREE.NearestFilter});
@@ -595,11 +584,7 @@ class Page {
         u.eye.value.copy(this.camera.position);
         u.size.value.set(this.width, this.height);
         this.cameraBasis(u);
-        // the pass's one sampler is on texture unit 0 (three.js numbers a program's samplers from 0)
-        const gl = r.getContext();
-        gl.bindSampler(0, this.pcfSampler);
         r.render(this.footprints.scene, this.camera);
-        gl.bindSampler(0, null);
     }
 
     cameraBasis(u) {
