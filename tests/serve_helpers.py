@@ -8,7 +8,7 @@ import socket
 import numpy as np
 import pytest
 
-from envlights.serve import CHROMIUM_ARGS, INSTALL_CHROMIUM
+from envlights.serve import CHROMIUM_ARGS, INSTALL_CHROMIUM, WHEN_READY
 
 
 def demo_scene(width=160, height=120, shadow_size=256, mesh=None):
@@ -74,7 +74,7 @@ def open_page(browser, url: str):
     page.errors = []
     page.on("pageerror", lambda e: page.errors.append(str(e)))
     page.goto(url)
-    page.wait_for_function("window.envlights && (window.envlights.ready || window.envlights.status === 'error')")
+    page.evaluate(WHEN_READY)
     return page
 
 

@@ -84,6 +84,13 @@ def native_fps(objects, cam, sets, shadow_size: int) -> float:
     return 1.0 / float(np.median(times))
 
 
+def _ready(page) -> None:
+    """Wait until the page's script has set up (its ready event)."""
+    from ..serve import WHEN_READY
+
+    page.evaluate(WHEN_READY)
+
+
 def _set_arg(ls) -> dict:
     strong = ls.strong if ls.strong is not None else np.ones(len(ls), bool)
     return {"directions": ls.directions.ravel().tolist(), "rgb": ls.rgb.ravel().tolist(),
@@ -99,7 +106,7 @@ def page_draw_ms(browser, url: str, sets, variants=VARIANTS) -> dict:
         page = browser.new_page()
         page.set_default_timeout(600_000)
         page.goto(url + "?nows=1&profile=1" + query)
-        page.wait_for_function("window.envlights && window.envlights.ready")
+        _ready(page)
         pages.append(page)
     rows = [[] for _ in variants]
     for ls in sets:
@@ -120,7 +127,7 @@ def _stream_page(browser, url: str, frames: int):
     page = browser.new_page()
     page.set_default_timeout(600_000)
     page.goto(url)
-    page.wait_for_function("window.envlights && window.envlights.ready")
+    _ready(page)
     page.evaluate("window.envlights.waitDrawn(2)")                 # warm: shaders compiled, maps drawn
     return page
 
@@ -207,7 +214,7 @@ def first_frame(browser, source: str, n: int, weak: int, size) -> dict:
         page = browser.new_page()
         page.set_default_timeout(600_000)
         page.goto(url)
-        page.wait_for_function("window.envlights && window.envlights.ready")
+        _ready(page)
         out["ready_s"] = time.perf_counter() - t0
         page.evaluate("window.envlights.waitDrawn(1)")
         out["first_drawn_s"] = time.perf_counter() - t0

@@ -13,7 +13,7 @@
 Needs the extra ``envlights[serve]`` (aiohttp).
 """
 from ._app import STATIC, App, static_table
-from ._browser import ANGLE_BACKENDS, CHROMIUM_ARGS, INSTALL_CHROMIUM, chromium_args, find_chromium
+from ._browser import ANGLE_BACKENDS, CHROMIUM_ARGS, INSTALL_CHROMIUM, WHEN_READY, chromium_args, find_chromium
 from ._hub import Hub, Mailbox
 from ._producer import FrameLights, Packet, Producer, Status, make_packet, plate_jpeg
 from ._protocol import ENDED, HEADER, MAGIC, VERSION, FrameMessage, decode_frame, encode_frame
@@ -25,4 +25,5 @@ __all__ = ["Server", "BackgroundServer", "DEFAULT_HOST", "DEFAULT_PORT", "is_loo
            "STATIC", "static_table", "Hub", "Mailbox", "FrameLights", "Producer", "Packet", "Status", "make_packet",
            "plate_jpeg", "encode_frame", "decode_frame", "FrameMessage", "HEADER", "MAGIC", "VERSION", "ENDED",
            "scene_payload", "read_scene_header", "MAX_PAGE_STRONG", "CHROMIUM_ARGS", "INSTALL_CHROMIUM", "find_chromium",
-           "chromium_args", "ANGLE_BACKENDS", "aces", "aces_inverse", "default_ev", "tonemap_aces", "weighted_median"]
+           "chromium_args", "ANGLE_BACKENDS", "WHEN_READY", "aces", "aces_inverse", "default_ev", "tonemap_aces",
+           "weighted_median"]

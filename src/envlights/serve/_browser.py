@@ -42,3 +42,11 @@ def find_chromium() -> str:
     except ImportError:
         raise EnvlightsError(f"playwright: not installed; the page measurement {INSTALL_CHROMIUM}") from None
     return exe
+
+
+#: A script for Playwright's ``page.evaluate``: resolves once the page's script has set up or failed (the page's
+#: ``envlights-ready`` event; no polling, and no ``eval`` in the page, which its Content-Security-Policy forbids
+#: and ``page.wait_for_function`` may need).
+WHEN_READY = ("() => new Promise((resolve) => { const e = window.envlights; "
+              "if (e && (e.ready || e.status === 'error')) resolve(); "
+              "else window.addEventListener('envlights-ready', () => resolve(), {once: true}); })")

@@ -730,7 +730,7 @@ async function main() {
     };
     api.redraw = () => { if (page.frame) { page.draw(page.frame); } return api.drawn.length; };
     installOrbit(page, api);
-    if (new URLSearchParams(location.search).has('nows')) { api.ready = true; return; }   // drawSet only
+    if (new URLSearchParams(location.search).has('nows')) { setReady(); return; }   // drawSet only
     const ws = new WebSocket(`ws://${location.host}/ws`);
     ws.binaryType = 'arraybuffer';
     api.socket = ws;
@@ -808,7 +808,14 @@ async function main() {
         }
         notify();
     };
-    api.ready = true;
+    setReady();
+}
+
+// the page's script has set up (or failed): window.envlights.ready, and the event 'envlights-ready' for whoever
+// waits on it (whenReady below: tests and the bench wait on the event, not by polling)
+function setReady() {
+    if (window.envlights) window.envlights.ready = true;
+    window.dispatchEvent(new Event('envlights-ready'));
 }
 
 function installOrbit(page, api) {
@@ -846,4 +853,5 @@ main().catch((e) => {
     if (window.envlights) { window.envlights.status = 'error'; window.envlights.message = String(e); }
     document.getElementById('status').textContent = 'error: ' + e;
     console.error(e);
+    window.dispatchEvent(new Event('envlights-ready'));
 });
