@@ -3,13 +3,16 @@
 For each size: the native renderer's fps (:class:`envlights.render.gl.Renderer`, Mesa llvmpipe; the stream's light
 sets, weak lights unshadowed as on the page), then one page on a live stream (a synthetic source played at its
 frame rate): the page's drawn fps and the latency from the frame's capture to its drawing (p50, p95, from the
-page's own reports), the frames' order, and the page's own draw time per pass for its variants (every shadow map
-redrawn each frame, the unrolled light loop). Then 8 pages at once on one stream at the smallest size, and a
-client that never reads: the stream's fps beside one page's and the growth of this process's memory.
+page's own reports), the frames' order, and the page's own draw time per pass for its variants (:data:`VARIANTS`:
+what each of the page's speed-ups gives). Then 8 pages at once on one stream at the first (full) size, and a
+client that never reads: the stream's fps beside one page's and the growth of this process's memory. Last, the
+first frame: ``envlights serve SOURCE`` started as a command, the page opened as soon as it prints its address,
+the seconds from the command's start to the page's first drawn frame.
 
 Floors (issue 18): 640 x 360: page fps >= 0.8 x native; 320 x 240: page fps >= 10; p95 latency <= 2 frame times
 + 100 ms; no frame out of order; 8 pages: stream fps within 10 % of one page's; the paused client: memory growth
-<= 50 MiB. Timings are wall clock and move with the machine's load (printed beside them).
+<= 50 MiB; the first frame drawn within 5 s of the command. Timings are wall clock and move with the machine's
+load (printed beside them).
 """
 from __future__ import annotations
 
@@ -19,9 +22,13 @@ import time
 import numpy as np
 
 #: The page's variants timed: (name, query); the first is the page as served.
-VARIANTS = (("as served", ""), ("every map redrawn", "&redraw=all"), ("ground full resolution", "&ground=full"),
-            ("ground split by rect", "&ground=split"), ("weak lights as table", "&weak=table"),
-            ("unrolled light loop", "&unroll=1&ground=full"))
+VARIANTS = (("as served", ""), ("every map redrawn", "&redraw=all"), ("ground by the light loop", "&ground=loop"),
+            ("no depth pre-pass", "&prepass=0"), ("weak lights as table", "&weak=table"),
+            ("loop ground, no pre-pass", "&ground=loop&prepass=0"))
+#: Passes of the page's profile (milliseconds each, ended by a read-back).
+PASSES = ("lights", "objects", "ground", "output")
+#: The first frame's floor of issue 18 (seconds from the command to the page's first drawn frame).
+FIRST_FRAME_FLOOR_S = 5.0
 #: Sizes of the table (the issue's floors are for these two).
 SERVE_SIZES = ((640, 360), (320, 240))
 
@@ -31,7 +38,7 @@ def _rss_mib() -> float:
         return int(f.read().split()[1]) * 4096 / 2 ** 20
 
 
-def _scene(width, height, shadow_size):
+def _scene(width, height, shadow_size, n=72):
     from ..render import Camera
     from ..render.gl import builtin_scene, scene_bounds
     from ..serve import scene_payload
@@ -41,7 +48,7 @@ def _scene(width, height, shadow_size):
     camera = {"origin": list(cam.origin), "target": list(cam.target), "up": list(cam.up), "fov": cam.fov,
               "width": width, "height": height}
     bounds = scene_bounds(objects)
-    return objects, cam, scene_payload(objects, camera, bounds, shadow_size)
+    return objects, cam, scene_payload(objects, camera, bounds, shadow_size, extra={"n_strong": n})
 
 
 def _light_sets(source: str, n: int, weak: int, count: int) -> list:
@@ -77,30 +84,50 @@ def native_fps(objects, cam, sets, shadow_size: int) -> float:
     return 1.0 / float(np.median(times))
 
 
+def _ready(page) -> None:
+    """Wait until the page's script has set up (its ready event)."""
+    from ..serve import WHEN_READY
+
+    page.evaluate(WHEN_READY)
+
+
 def _set_arg(ls) -> dict:
     strong = ls.strong if ls.strong is not None else np.ones(len(ls), bool)
     return {"directions": ls.directions.ravel().tolist(), "rgb": ls.rgb.ravel().tolist(),
             "strong": strong.astype(float).tolist()}
 
 
-def page_draw_ms(browser, url: str, sets, query: str = "") -> dict:
-    """The page's own milliseconds a frame (median, each pass ended by a read-back) for ``sets`` drawn in turn."""
-    page = browser.new_page()
-    page.set_default_timeout(600_000)
-    page.goto(url + "?nows=1&profile=1" + query)
-    page.wait_for_function("window.envlights && window.envlights.ready")
-    rows = [page.evaluate("(s) => window.envlights.drawSet(s)", _set_arg(ls)) for ls in sets]
-    page.close()
-    rows = rows[1:]                                              # the first: shaders compiled, every map drawn
-    return {k: float(np.median([r[k] for r in rows])) for k in ("lights", "shade", "output", "maps")} | \
-        {"total": float(np.median([r["lights"] + r["shade"] + r["output"] for r in rows]))}
+def page_draw_ms(browser, url: str, sets, variants=VARIANTS) -> dict:
+    """The page's own milliseconds a frame (median, each pass ended by a read-back) for ``sets`` drawn in turn, per
+    variant ``{name: {pass: ms}}``: one page per variant, the variants taking turns at each light set (so that a
+    change of the machine's load falls on all of them alike)."""
+    pages = []
+    for _, query in variants:
+        page = browser.new_page()
+        page.set_default_timeout(600_000)
+        page.goto(url + "?nows=1&profile=1" + query)
+        _ready(page)
+        pages.append(page)
+    rows = [[] for _ in variants]
+    for ls in sets:
+        arg = _set_arg(ls)
+        for k, page in enumerate(pages):
+            rows[k].append(page.evaluate("(s) => window.envlights.drawSet(s)", arg))
+    for page in pages:
+        page.close()
+    out = {}
+    for (name, _), r in zip(variants, rows):
+        r = r[1:]                                                # the first: shaders compiled, every map drawn
+        out[name] = {k: float(np.median([x[k] for x in r])) for k in (*PASSES, "maps", "quads")} | \
+            {"total": float(np.median([sum(x[k] for k in PASSES) for x in r]))}
+    return out
 
 
 def _stream_page(browser, url: str, frames: int):
     page = browser.new_page()
     page.set_default_timeout(600_000)
     page.goto(url)
-    page.wait_for_function("window.envlights && window.envlights.ready")
+    _ready(page)
     page.evaluate("window.envlights.waitDrawn(2)")                 # warm: shaders compiled, maps drawn
     return page
 
@@ -108,13 +135,16 @@ def _stream_page(browser, url: str, frames: int):
 def _page_stats(page, skip: int) -> dict:
     """fps, latency p50 / p95 (capture to drawn) and order of the frames a page drew after its first ``skip``."""
     rows = page.evaluate("window.envlights.reports")[skip:]
+    steps = np.array(page.evaluate("window.envlights.steps")[skip:] or [[np.nan] * 3])
     frames = [r[0] for r in rows]
     drawn = np.array([r[2] for r in rows])
     latency = np.array([r[2] - r[1] for r in rows]) * 1e3
     fps = (len(rows) - 1) / (drawn[-1] - drawn[0]) if len(rows) > 1 and drawn[-1] > drawn[0] else 0.0
     return {"fps": fps, "latency_p50_ms": float(np.percentile(latency, 50)) if len(rows) else float("nan"),
             "latency_p95_ms": float(np.percentile(latency, 95)) if len(rows) else float("nan"),
-            "in_order": frames == sorted(set(frames)), "frames": len(rows)}
+            "in_order": frames == sorted(set(frames)), "frames": len(rows),
+            "plate_ms": float(np.median(steps[:, 0])), "draw_ms": float(np.median(steps[:, 1])),
+            "map_ms": float(np.median(steps[:, 2]))}
 
 
 def _paused_client(port: int):
@@ -134,20 +164,20 @@ def serve_bench(source: str = "synthetic:moving-light", n: int = 72, weak: int =
     from ..video import open_source
 
     exe = find_chromium()
-    sets = _light_sets(source, n, weak, 6)
+    sets = _light_sets(source, n, weak, 8)
     live = f"{source}{'&' if '?' in source else '?'}frames=1000000"
     rows = []
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=exe, args=chromium_args(angle))
         try:
             for width, height in sizes:
-                objects, cam, scene = _scene(width, height, shadow_size)
+                objects, cam, scene = _scene(width, height, shadow_size, n)
                 row = {"size": f"{width}x{height}", "native_fps": native_fps(objects, cam, sets, shadow_size)}
                 log(f"  {row['size']}: native {row['native_fps']:.2f} fps")
                 with BackgroundServer(open_source(live), FrameLights(n, weak), scene) as server:
-                    for name, query in VARIANTS:
-                        row[f"draw_ms[{name}]"] = page_draw_ms(browser, server.url, sets, query)
-                        log(f"  {row['size']}: page draw ({name}) {row[f'draw_ms[{name}]']}")
+                    for name, v in page_draw_ms(browser, server.url, sets).items():
+                        row[f"draw_ms[{name}]"] = v
+                        log(f"  {row['size']}: page draw ({name}) " + ", ".join(f"{k} {x:.0f}" for k, x in v.items()))
                     page = _stream_page(browser, server.url, frames)
                     skip = len(page.evaluate("window.envlights.reports"))
                     row["stream_fps"] = _stream_while(server, page, frames)
@@ -156,18 +186,51 @@ def serve_bench(source: str = "synthetic:moving-light", n: int = 72, weak: int =
                 log(f"  {row['size']}: page {row['fps']:.2f} fps, latency p50 {row['latency_p50_ms']:.0f} ms, "
                     f"p95 {row['latency_p95_ms']:.0f} ms, stream {row['stream_fps']:.1f} fps")
                 rows.append(row)
-            many = _many_pages(browser, source=live, n=n, weak=weak, size=sizes[-1], pages=pages, frames=frames,
+            many = _many_pages(browser, source=live, n=n, weak=weak, size=sizes[0], pages=pages, frames=frames,
                                shadow_size=shadow_size, log=log)
+            first = first_frame(browser, source, n, weak, sizes[0])
+            log(f"  first frame: {first['first_drawn_s']:.2f} s from the command (address printed at "
+                f"{first['url_s']:.2f} s, page ready at {first['ready_s']:.2f} s, its first draw {first['draw_ms']:.0f} ms)")
         finally:
             browser.close()
-    return {"rows": rows, "many": many, "floors": floors(rows, many), "angle": angle}
+    return {"rows": rows, "many": many, "first": first, "floors": floors(rows, many, first), "angle": angle}
+
+
+def first_frame(browser, source: str, n: int, weak: int, size) -> dict:
+    """``envlights serve SOURCE`` as a command (this interpreter, a free port), the page opened when it prints its
+    address: seconds from the command's start to the address, the page's script ready and its first drawn frame."""
+    import os
+    import subprocess
+    import sys
+
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "envlights", "serve", source, "--port", "0", "-n", str(n),
+                             "--weak", str(weak), "--size", f"{size[0]}x{size[1]}"], stdin=subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=dict(os.environ))
+    try:
+        line = proc.stdout.readline()
+        out = {"url_s": time.perf_counter() - t0}
+        url = line.split()[2]
+        page = browser.new_page()
+        page.set_default_timeout(600_000)
+        page.goto(url)
+        _ready(page)
+        out["ready_s"] = time.perf_counter() - t0
+        page.evaluate("window.envlights.waitDrawn(1)")
+        out["first_drawn_s"] = time.perf_counter() - t0
+        out["draw_ms"] = float(page.evaluate("window.envlights.reports[0][3]"))
+        page.close()
+    finally:
+        proc.terminate()
+        proc.wait()
+    return out
 
 
 def _many_pages(browser, source, n, weak, size, pages, frames, shadow_size, log) -> dict:
     from ..serve import BackgroundServer, FrameLights
     from ..video import open_source
 
-    _, _, scene = _scene(*size, shadow_size)
+    _, _, scene = _scene(*size, shadow_size, n)
     out = {"size": f"{size[0]}x{size[1]}", "pages": pages}
     with BackgroundServer(open_source(source), FrameLights(n, weak), scene) as server:
         rss0 = _rss_mib()
@@ -180,13 +243,69 @@ def _many_pages(browser, source, n, weak, size, pages, frames, shadow_size, log)
         out["page_fps_n"] = [p["fps"] for p in per_page]
         out["in_order"] = all(p["in_order"] for p in per_page)
         out["paused_rss_growth_mib"] = _rss_mib() - rss0
-        for p in [one, *others]:
+        for p in others:
             p.close()
+        # the server's own cost of more pages, without their drawing on these same cores: the other pages as
+        # clients that answer every frame at once
+        clients = _FastClients(server.port, pages - 1)
+        out["stream_fps_clients"] = _stream_while(server, one, frames)
+        out["client_frames"] = clients.stop()
+        one.close()
         paused.close()
     log(f"  {pages} pages at {out['size']}: stream {out['stream_fps_n']:.1f} fps (one page: {out['stream_fps_1']:.1f}); "
         f"page fps {', '.join(f'{v:.1f}' for v in out['page_fps_n'])}; memory growth with a paused client "
-        f"{out['paused_rss_growth_mib']:.1f} MiB")
+        f"{out['paused_rss_growth_mib']:.1f} MiB; one page + {pages - 1} clients answering at once: stream "
+        f"{out['stream_fps_clients']:.1f} fps ({out['client_frames']} frames taken)")
     return out
+
+
+class _FastClients:
+    """``count`` WebSocket clients (aiohttp, a thread and loop of their own) that answer every frame at once."""
+
+    def __init__(self, port: int, count: int):
+        import asyncio
+        import threading
+
+        self.frames = 0
+        self.loop = asyncio.new_event_loop()
+        self.thread = threading.Thread(target=self.loop.run_forever, name="envlights-bench-clients", daemon=True)
+        self.thread.start()
+
+        async def start():
+            self.task = asyncio.ensure_future(self._run(port, count))
+        asyncio.run_coroutine_threadsafe(start(), self.loop).result()
+
+    async def _run(self, port: int, count: int) -> None:
+        import asyncio
+        import json
+        import struct
+
+        import aiohttp
+
+        async def one(session):
+            async with session.ws_connect(f"http://127.0.0.1:{port}/ws") as ws:
+                async for msg in ws:
+                    if msg.type == aiohttp.WSMsgType.BINARY:
+                        frame, t = struct.unpack_from("<Id", msg.data, 8)
+                        self.frames += 1
+                        await ws.send_str(json.dumps({"type": "drawn", "frame": frame, "capture_time": t,
+                                                      "drawn_time": t, "ms": 0.0}))
+
+        async with aiohttp.ClientSession() as session:
+            await asyncio.gather(*(one(session) for _ in range(count)))
+
+    def stop(self) -> int:
+        """End the clients; the frames they took in all."""
+        import asyncio
+
+        async def cancel():
+            self.task.cancel()
+            await asyncio.gather(self.task, return_exceptions=True)
+        asyncio.run_coroutine_threadsafe(cancel(), self.loop).result()
+        self.loop.call_soon_threadsafe(self.loop.stop)
+        self.thread.join()
+        self.loop.close()
+        return self.frames
 
 
 def _stream_while(server, page, frames: int) -> float:
@@ -195,7 +314,7 @@ def _stream_while(server, page, frames: int) -> float:
     return (server.hub.published - published) / (time.perf_counter() - t)
 
 
-def floors(rows, many) -> list:
+def floors(rows, many, first=None) -> list:
     """``[(what, measured, floor, passed)]`` of the issue's floors."""
     out = []
     for row in rows:
@@ -211,8 +330,14 @@ def floors(rows, many) -> list:
     ratio = many["stream_fps_n"] / many["stream_fps_1"] if many["stream_fps_1"] > 0 else 0.0
     out.append((f"{many['pages']} pages: stream fps / one page's within 10 %", ratio, 0.9, ratio >= 0.9))
     out.append((f"{many['pages']} pages: frames in order", float(many["in_order"]), 1.0, many["in_order"]))
+    ratio = many["stream_fps_clients"] / many["stream_fps_1"] if many["stream_fps_1"] > 0 else 0.0
+    out.append((f"1 page + {many['pages'] - 1} clients that draw nothing: stream fps / one page's within 10 %", ratio,
+                0.9, ratio >= 0.9))
     out.append(("paused client: memory growth <= 50 MiB", many["paused_rss_growth_mib"], 50.0,
                 many["paused_rss_growth_mib"] <= 50.0))
+    if first is not None:
+        out.append(("first frame drawn within 5 s of the command (s)", first["first_drawn_s"], FIRST_FRAME_FLOOR_S,
+                    first["first_drawn_s"] <= FIRST_FRAME_FLOOR_S))
     return out
 
 
@@ -224,16 +349,27 @@ def format_serve(result: dict, load: str) -> str:
     for r in result["rows"]:
         lines.append(f"{r['size']:>9} {r['native_fps']:>10.2f} {r['fps']:>9.2f} {r['latency_p50_ms']:>8.0f} "
                      f"{r['latency_p95_ms']:>8.0f} {r['stream_fps']:>10.1f} {str(r['in_order']):>8}")
-    lines += ["", "page draw, ms a frame (median; lights = shadow maps + weak table, shade = the object pass):"]
+    lines += ["", "streamed, ms a frame (median): plate (JPEG decode + texture), draw, lights' map (the small lat-long)"]
+    for r in result["rows"]:
+        lines.append(f"{r['size']:>9} plate {r['plate_ms']:6.1f}  draw {r['draw_ms']:7.1f}  map {r['map_ms']:6.1f}")
+    lines += ["", "page draw, ms a frame (median; lights = shadow maps + weak lights, objects = their light loop, "
+                  "ground = the shadow catcher's deficit, output = tone map over the plate):"]
     for r in result["rows"]:
         for key, v in r.items():
             if key.startswith("draw_ms["):
-                lines.append(f"{r['size']:>9} {key[8:-1]:<22} total {v['total']:7.1f}  lights {v['lights']:7.1f}  "
-                             f"shade {v['shade']:7.1f}  output {v['output']:6.1f}  maps redrawn {v['maps']:.0f}")
+                lines.append(f"{r['size']:>9} {key[8:-1]:<26} total {v['total']:7.1f}  lights {v['lights']:6.1f}  "
+                             f"objects {v['objects']:7.1f}  ground {v['ground']:6.1f}  output {v['output']:5.1f}  "
+                             f"maps redrawn {v['maps']:.0f}  ground quads {v['quads']:.0f}")
     m = result["many"]
     lines += ["", f"{m['pages']} pages at {m['size']}: stream {m['stream_fps_n']:.1f} fps (one page {m['stream_fps_1']:.1f}), "
                   f"page fps {', '.join(f'{v:.1f}' for v in m['page_fps_n'])}; paused client: memory +"
-                  f"{m['paused_rss_growth_mib']:.1f} MiB", "", "floors:"]
+                  f"{m['paused_rss_growth_mib']:.1f} MiB; 1 page + {m['pages'] - 1} clients answering every frame "
+                  f"at once (the server's own cost): stream {m['stream_fps_clients']:.1f} fps"]
+    if result.get("first"):
+        f = result["first"]
+        lines.append(f"first frame: {f['first_drawn_s']:.2f} s from the command (address at {f['url_s']:.2f} s, page "
+                     f"ready at {f['ready_s']:.2f} s, first draw {f['draw_ms']:.0f} ms)")
+    lines += ["", "floors:"]
     for what, value, floor, ok in result["floors"]:
         lines.append(f"  {'PASS' if ok else 'FAIL'}  {what}: {value:.2f} (floor {floor:.2f})")
     return "\n".join(lines)
