@@ -19,12 +19,13 @@ from ._colour import balance_colour
 from ._cuts import CutSet, angular_cuts, check_cut_options, cut_geometry, lut_lookup
 from ._cuts_io import load_cuts
 from ._lightset import FORMAT, LightSet
+from ._mapint import map_irradiance
 from ._methods import METHODS, generate_lights
 from ._progressive import COLOURS, progressive
 from ._split import SPREAD_DEG, split_map, split_threshold, strong_lights, strong_weak
 from ._voronoi import lloyd_points, voronoi_cells
 
-__all__ = ["fit_powers", "fitting_normals", "LightSet", "FORMAT", "METHODS", "generate_lights", "progressive", "accurate", "COLOURS",
+__all__ = ["fit_powers", "fitting_normals", "map_irradiance", "LightSet", "FORMAT", "METHODS", "generate_lights", "progressive", "accurate", "COLOURS",
            "balance_colour", "voronoi_cells", "lloyd_points", "nearest", "CutSet", "angular_cuts", "cut_geometry",
            "lut_lookup", "load_cuts", "cluster_lights", "strong_weak", "strong_lights", "split_map",
            "split_threshold", "SPREAD_DEG", "check_radius", "check_cut_options"]

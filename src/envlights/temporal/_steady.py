@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..colour import LUMINANCE
-from ..lights import LightSet, accurate, fit_powers, fitting_normals, nearest
+from ..lights import LightSet, accurate, fit_powers, fitting_normals, map_irradiance, nearest
 from ..sphere import direction_to_latlong
 from ._powers import block_energies, block_geometry
 
@@ -142,6 +142,7 @@ class SteadyLights:
         self.speed = np.radians(float(speed))
         self.iterations = int(iterations)
         self._normals = fitting_normals(FIT_NORMALS)
+        self._follow_normals = fitting_normals()
         self.directions = None
         self.following = False
         self._share = None
@@ -160,7 +161,7 @@ class SteadyLights:
     def _step(self, envmap) -> np.ndarray:
         """Warm Lloyd iterations from the current directions (``accurate``'s, with its powers), every light's move
         limited to the speed; returns each energetic light's proposed angle (radians, 0 for the others)."""
-        res = accurate(envmap, self.n, init=self.directions, iterations=self.iterations)
+        res = accurate(envmap, self.n, init=self.directions, iterations=self.iterations, fit=False)
         target, d = res.directions, self.directions
         angle = np.arccos(np.clip(np.sum(target * d, axis=1), -1.0, 1.0))
         slow = angle > self.speed                        # along the great circle towards the target
@@ -170,8 +171,13 @@ class SteadyLights:
             perp /= np.linalg.norm(perp, axis=1, keepdims=True)
             new[slow] = np.cos(self.speed) * d[slow] + np.sin(self.speed) * perp
             new[slow] /= np.linalg.norm(new[slow], axis=1, keepdims=True)
-        # where no light was held back the set is warm-started accurate's own, powers and all
-        self.directions, self._cells, self._held = new, None, None if slow.any() else res
+        # where no light was held back the powers are the cells of warm-started accurate's own set, fitted to the
+        # frame's irradiance on accurate's 512 normals (in luminance: a third of its per-channel work)
+        self.directions, self._cells, self._held = new, None, None
+        if not slow.any():
+            normals = self._follow_normals
+            rgb = fit_powers(new, res.rgb, envmap.total_rgb, normals, map_irradiance(envmap, normals, lum=True))
+            self._held = (rgb, res.solid_angle)
         return np.where(self._share >= self.energetic, angle, 0.0)
 
     def _powers(self, envmap, g: _Geometry, e_rgb):
@@ -214,7 +220,7 @@ class SteadyLights:
             self.following, self._quiet = True, 0
             self._step(envmap)
         if self._held is not None:
-            rgb, sa, self._held = self._held.rgb, self._held.solid_angle, None
+            (rgb, sa), self._held = self._held, None
         else:
             rgb, sa = self._powers(envmap, g, e_rgb)
         lum = np.maximum(rgb @ LUMINANCE, 0.0)
