@@ -48,10 +48,12 @@ def test_aces_and_exposure():
         1.055 * aces(0.18) ** (1 / 2.4) - 0.055, rel=1e-9)
     # the median is weighted: a value holding more than half the weight is the median
     assert weighted_median([1.0, 2.0, 3.0], [0.2, 0.7, 0.1]) == 2.0
-    # more than half the solid angle black (a night sky, a dark room): the median is 0, EV 0 (no infinite scale)
+    # more than half the solid angle black (a night sky, a dark room): the median of the lit pixels, as render's
     rgb = np.zeros((16, 32, 3), np.float32)
     rgb[:3] = 5.0
-    assert default_ev(EnvMap(rgb)) == 0.0
+    assert default_ev(EnvMap(rgb)) == pytest.approx(np.log2(0.18 / 5.0), rel=1e-9)
+    black = EnvMap(rgb).with_rgb(np.zeros((16, 32, 3), np.float32))             # a black video frame
+    assert default_ev(black) == 0.0                                              # no infinite scale
 
 
 # --------------------------------------------------------------------------------------------- server safety
@@ -257,3 +259,13 @@ def test_command_bad_input_one_line(tmp_path):
             assert main(argv) == 2
         text = err.getvalue().strip()
         assert text.startswith("envlights: error:") and what in text and "\n" not in text, text
+
+
+def test_the_page_is_exposed_as_render_is_also_where_the_white_limit_binds():
+    """The studio map's median would expose its lit objects to white; the page takes the EV of `envlights render`
+    (the median's, lowered to the white limit), not the median's alone."""
+    from envlights.colour import default_exposure, median_exposure
+    from envlights.maps import shipped_maps
+
+    studio = EnvMap.from_file(next(p for p in shipped_maps() if p.stem == "studio"))
+    assert default_ev(studio) == default_exposure(studio) < median_exposure(studio) - 1.0

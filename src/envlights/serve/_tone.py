@@ -34,9 +34,13 @@ def weighted_median(values, weights) -> float:
 
 
 def default_ev(envmap) -> float:
-    """``log2(0.18 / Y_med)`` of a map (EV 0 where the median luminance is 0: a black map)."""
-    y_med = weighted_median(envmap.luminance, envmap.solid_angles)
-    return float(np.log2(0.18 / y_med)) if y_med > 0 and np.isfinite(y_med) else 0.0
+    """The exposure of ``envlights render`` and ``composite`` for a map, in stops:
+    :func:`envlights.colour.default_exposure` (``log2(0.18 / Y_med)``, at most the EV at which a white diffuse
+    surface facing the brightest light just reaches white; 0 for a black map)."""
+    from ..colour import default_exposure
+
+    total = float(envmap.total_luminance)
+    return default_exposure(envmap) if total > 0 and np.isfinite(total) else 0.0   # a black frame: EV 0
 
 
 def aces(x) -> np.ndarray:
