@@ -93,9 +93,39 @@ def _block_sums(rgb, lit, inverse, weight, nb):
     return out
 
 
+@njit(cache=True)
+def _block_moments(rgb, lit, inverse, weight, moment, coef, nb):
+    """:func:`_block_sums` of ``weight`` and, in the same pass, ``sum_{i: inverse[i] = b} moment[i] Y(rgb[lit[i]])``,
+    ``Y`` the luminance of weights ``coef``."""
+    out = np.zeros((nb, 3))
+    first = np.zeros((nb, 3))
+    for i in range(lit.shape[0]):
+        p, b, w = lit[i], inverse[i], weight[i]
+        r, g, bl = rgb[p, 0], rgb[p, 1], rgb[p, 2]
+        out[b, 0] += r * w
+        out[b, 1] += g * w
+        out[b, 2] += bl * w
+        y = coef[0] * r + coef[1] * g + coef[2] * bl
+        for c in range(3):
+            first[b, c] += moment[i, c] * y
+    return out, first
+
+
 def _pixels(envmap) -> np.ndarray:
     """The map's pixels as a C-contiguous ``(H W, 3)`` array (a view where the map's rgb already is one)."""
     return np.ascontiguousarray(envmap.rgb).reshape(-1, 3)
+
+
+def block_moments(envmap, moment, max_points: int = 16384):
+    """:func:`block_energies` and, per block, the sum over its lit pixels of ``moment (L, 3)`` (one row a lit
+    pixel, e.g. its direction times its solid angle) times the pixel's luminance: ``centre, e_rgb, block_sa,
+    first``, one compiled pass over the lit pixels (a video frame's cost)."""
+    from ..colour import LUMINANCE
+
+    lit, inverse, nb, sa_lit, centre, block_sa = _geometry(envmap, max_points)
+    e_rgb, first = _block_moments(_pixels(envmap), lit, inverse, sa_lit, moment, np.asarray(LUMINANCE, np.float64),
+                                  nb)
+    return centre, e_rgb, block_sa, first
 
 
 def block_geometry(envmap, max_points: int = 16384):

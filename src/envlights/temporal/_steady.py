@@ -46,7 +46,7 @@ import numpy as np
 from ..colour import LUMINANCE
 from ..lights import LightSet, accurate, fit_powers, fitting_normals, map_irradiance, nearest
 from ..sphere import direction_to_latlong
-from ._powers import block_energies, block_geometry
+from ._powers import block_energies, block_geometry, block_moments
 
 #: Share of the frame's energy that must have moved (balanced loss and gain) since the anchor to follow.
 MOVED = 0.005
@@ -97,6 +97,7 @@ class _Geometry:
     coarse: np.ndarray
     n_coarse: int
     cosine: np.ndarray | None
+    moment: np.ndarray | None
 
 
 def _geometry(envmap, normals) -> _Geometry:
@@ -113,8 +114,10 @@ def _geometry(envmap, normals) -> _Geometry:
     _, coarse = np.unique(cell, return_inverse=True)
     single = nb == len(lit)
     cosine = np.maximum(normals.astype(np.float32) @ centre.T.astype(np.float32), 0.0) if single else None
+    # beyond: each lit pixel's direction times its solid angle, for the blocks' first moments
+    moment = None if single else np.ascontiguousarray(envmap.directions.reshape(-1, 3)[lit] * blocks[3][:, None])
     key = (envmap.projection, envmap.shape, envmap.rotation.tobytes())
-    return _Geometry(key, blocks, coarse, int(coarse.max()) + 1, cosine)
+    return _Geometry(key, blocks, coarse, int(coarse.max()) + 1, cosine, moment)
 
 
 class SteadyLights:
@@ -180,7 +183,7 @@ class SteadyLights:
             self._held = (rgb, res.solid_angle)
         return np.where(self._share >= self.energetic, angle, 0.0)
 
-    def _powers(self, envmap, g: _Geometry, e_rgb):
+    def _powers(self, envmap, g: _Geometry, e_rgb, first):
         """rgb ``(n, 3)`` and solid angle ``(n,)``: the lights' Voronoi cells over the blocks ``e_rgb (B, 3)``, then
         the smooth power fit to the frame's irradiance on the fit normals: the point rule ``sum_p Y_p omega_p
         max(0, n . w_p)`` where every block is a pixel; else ``sum_b max(0, n . M_b)`` over the blocks' first
@@ -194,8 +197,6 @@ class SteadyLights:
             cells = self._cells
             target = (g.cosine @ y.astype(np.float32)).astype(np.float64)
         else:
-            m = envmap.directions.reshape(-1, 3)[lit] * (envmap.luminance.ravel()[lit] * sa_lit)[:, None]
-            first = np.stack([np.bincount(inverse, m[:, c], nb) for c in range(3)], axis=1)
             norm = np.linalg.norm(first, axis=1, keepdims=True)
             at = np.where(norm > 0, first / np.where(norm > 0, norm, 1.0), centre)
             cells = nearest(at, self.directions)
@@ -206,7 +207,10 @@ class SteadyLights:
 
     def __call__(self, envmap) -> LightSet:
         g = self._geometry_of(envmap)
-        _, e_rgb, _ = block_energies(envmap, POWER_POINTS)
+        if g.cosine is None:
+            _, e_rgb, _, first = block_moments(envmap, g.moment, POWER_POINTS)
+        else:
+            (_, e_rgb, _), first = block_energies(envmap, POWER_POINTS), None
         coarse = np.bincount(g.coarse, e_rgb @ LUMINANCE, g.n_coarse)
         if self.directions is None:
             self.directions, self._cells = accurate(envmap, self.n).directions.copy(), None
@@ -222,7 +226,7 @@ class SteadyLights:
         if self._held is not None:
             (rgb, sa), self._held = self._held, None
         else:
-            rgb, sa = self._powers(envmap, g, e_rgb)
+            rgb, sa = self._powers(envmap, g, e_rgb, first)
         lum = np.maximum(rgb @ LUMINANCE, 0.0)
         self._share = lum / lum.sum() if lum.sum() > 0 else np.zeros(self.n)
         return LightSet(self.directions.copy(), rgb, sa, envmap.total_rgb, "steady", envmap.name, None,
