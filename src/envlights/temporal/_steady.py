@@ -100,7 +100,7 @@ class _Geometry:
     moment: np.ndarray | None
 
 
-def _geometry(envmap, normals) -> _Geometry:
+def _geometry(envmap, normals, key: tuple) -> _Geometry:
     blocks = block_geometry(envmap, POWER_POINTS)
     lit, inverse, nb, _, centre, _ = blocks
     u, v = direction_to_latlong(centre)
@@ -116,7 +116,6 @@ def _geometry(envmap, normals) -> _Geometry:
     cosine = np.maximum(normals.astype(np.float32) @ centre.T.astype(np.float32), 0.0) if single else None
     # beyond: each lit pixel's direction times its solid angle, for the blocks' first moments
     moment = None if single else np.ascontiguousarray(envmap.directions.reshape(-1, 3)[lit] * blocks[3][:, None])
-    key = (envmap.projection, envmap.shape, envmap.rotation.tobytes())
     return _Geometry(key, blocks, coarse, int(coarse.max()) + 1, cosine, moment)
 
 
@@ -153,17 +152,17 @@ class SteadyLights:
         self._quiet = 0
         self._geometry = None
         self._cells = None
-        self._held = None
 
     def _geometry_of(self, envmap) -> _Geometry:
         key = (envmap.projection, envmap.shape, envmap.rotation.tobytes())
         if self._geometry is None or self._geometry.key != key:
-            self._geometry, self._cells = _geometry(envmap, self._normals), None
+            self._geometry, self._cells = _geometry(envmap, self._normals, key), None
         return self._geometry
 
-    def _step(self, envmap) -> np.ndarray:
-        """Warm Lloyd iterations from the current directions (``accurate``'s, with its powers), every light's move
-        limited to the speed; returns each energetic light's proposed angle (radians, 0 for the others)."""
+    def _step(self, envmap):
+        """Warm Lloyd iterations from the current directions (``accurate``'s), every light's move limited to the
+        speed; returns each energetic light's proposed angle (radians, 0 for the others) and, where no light was
+        held back, the powers ``(rgb, solid_angle)`` of accurate's own cells (else None)."""
         res = accurate(envmap, self.n, init=self.directions, iterations=self.iterations, fit=False)
         target, d = res.directions, self.directions
         angle = np.arccos(np.clip(np.sum(target * d, axis=1), -1.0, 1.0))
@@ -176,12 +175,12 @@ class SteadyLights:
             new[slow] /= np.linalg.norm(new[slow], axis=1, keepdims=True)
         # where no light was held back the powers are the cells of warm-started accurate's own set, fitted to the
         # frame's irradiance on accurate's 512 normals (in luminance: a third of its per-channel work)
-        self.directions, self._cells, self._held = new, None, None
+        self.directions, self._cells, powers = new, None, None
         if not slow.any():
             normals = self._follow_normals
             rgb = fit_powers(new, res.rgb, envmap.total_rgb, normals, map_irradiance(envmap, normals, lum=True))
-            self._held = (rgb, res.solid_angle)
-        return np.where(self._share >= self.energetic, angle, 0.0)
+            powers = (rgb, res.solid_angle)
+        return np.where(self._share >= self.energetic, angle, 0.0), powers
 
     def _powers(self, envmap, g: _Geometry, e_rgb, first):
         """rgb ``(n, 3)`` and solid angle ``(n,)``: the lights' Voronoi cells over the blocks ``e_rgb (B, 3)``, then
@@ -189,7 +188,7 @@ class SteadyLights:
         max(0, n . w_p)`` where every block is a pixel; else ``sum_b max(0, n . M_b)`` over the blocks' first
         moments ``M_b = sum_p Y_p omega_p w_p``, each block in the cell of its luminance centroid (exact for a
         block on one side of a normal's horizon; bounded memory for any frame size)."""
-        lit, inverse, nb, sa_lit, centre, block_sa = g.blocks
+        centre, block_sa = g.blocks[4], g.blocks[5]
         y = e_rgb @ LUMINANCE
         if g.cosine is not None:
             if self._cells is None:                      # kept while the lights stand still
@@ -212,21 +211,19 @@ class SteadyLights:
         else:
             (_, e_rgb, _), first = block_energies(envmap, POWER_POINTS), None
         coarse = np.bincount(g.coarse, e_rgb @ LUMINANCE, g.n_coarse)
+        powers = None
         if self.directions is None:
             self.directions, self._cells = accurate(envmap, self.n).directions.copy(), None
             self._anchor = coarse
         elif self.following:
-            proposed = self._step(envmap)
+            proposed, powers = self._step(envmap)
             self._quiet = self._quiet + 1 if float(proposed.max()) < np.radians(SETTLE) else 0
             if self._quiet >= SETTLE_FRAMES:
                 self.following, self._anchor = False, coarse
         elif moved_share(self._anchor, coarse) > self.moved:
             self.following, self._quiet = True, 0
-            self._step(envmap)
-        if self._held is not None:
-            (rgb, sa), self._held = self._held, None
-        else:
-            rgb, sa = self._powers(envmap, g, e_rgb, first)
+            _, powers = self._step(envmap)
+        rgb, sa = powers if powers is not None else self._powers(envmap, g, e_rgb, first)
         lum = np.maximum(rgb @ LUMINANCE, 0.0)
         self._share = lum / lum.sum() if lum.sum() > 0 else np.zeros(self.n)
         return LightSet(self.directions.copy(), rgb, sa, envmap.total_rgb, "steady", envmap.name, None,
