@@ -129,6 +129,29 @@ def test_latest_json_is_a_light_set(server):
     assert len(lights) == 4 and np.allclose(np.linalg.norm(lights.directions, axis=1), 1.0)
 
 
+def test_event_stream_sends_light_sets_in_order(server):
+    """``/lights/stream`` (Server-Sent Events): each ``lights`` event is a light set (its JSON made when asked
+    for, off the event loop), frames increasing, the stream's exposure beside it."""
+    with socket.create_connection(("127.0.0.1", server.port), timeout=60) as s:
+        s.sendall(f"GET /lights/stream HTTP/1.1\r\nHost: 127.0.0.1:{server.port}\r\n\r\n".encode())
+        buf, events = b"", []
+        while len(events) < 3:
+            chunk = s.recv(65536)
+            assert chunk, "the event stream closed"
+            buf += chunk
+            *done, buf = buf.split(b"\n\n")
+            events += [e for e in done if b"event: lights" in e]
+    frames = []
+    for e in events:
+        fields = dict(line.split(": ", 1) for line in e.decode().split("\n") if ": " in line)
+        obj = json.loads(fields["data"])
+        lights = LightSet.from_dict(obj)
+        assert int(fields["id"]) == lights.frame and np.isfinite(obj["exposure_ev"])
+        assert len(lights) == 4 and np.allclose(np.linalg.norm(lights.directions, axis=1), 1.0)
+        frames.append(lights.frame)
+    assert frames == sorted(set(frames))
+
+
 def test_random_messages_leave_it_serving(server):
     import aiohttp
 

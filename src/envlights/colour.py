@@ -134,8 +134,23 @@ def white_exposure(envmap, normals: int = 1024) -> float:
     r = np.sqrt(np.maximum(1.0 - z * z, 0.0))
     a = np.pi * (3.0 - np.sqrt(5.0)) * k
     n = np.stack([r * np.cos(a), z, r * np.sin(a)], axis=-1)
-    e = float((np.maximum(n @ dirs.T, 0.0) @ np.maximum(power, 0.0)).max())
+    e = _largest_irradiance(n, dirs, np.maximum(power, 0.0))
     return float(np.log2(white_point() * np.pi / e)) if e > 0 else float("inf")
+
+
+def _largest_irradiance(normals, dirs, power, rows: int = 128) -> float:
+    """``max_n,c sum_j max(0, n . d_j) P_jc`` in float32, ``rows`` normals at a time (a (rows, blocks) cosine
+    matrix that stays in cache instead of one of (normals, blocks) doubles; float32's rounding, ~1e-7 of E,
+    moves the EV by ~1e-7 stops)."""
+    d = np.ascontiguousarray(dirs.T, np.float32)
+    p = np.ascontiguousarray(power, np.float32)
+    nf = np.asarray(normals, np.float32)
+    best = 0.0
+    for s in range(0, len(nf), rows):
+        cos = nf[s:s + rows] @ d
+        np.maximum(cos, 0.0, out=cos)
+        best = max(best, float((cos @ p).max(initial=0.0)))
+    return best
 
 
 def default_exposure(envmap) -> float:

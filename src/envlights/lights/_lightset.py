@@ -123,14 +123,15 @@ class LightSet:
 
     # ------------------------------------------------------------------------------------------ JSON
     def to_dict(self) -> dict:
-        lights = []
-        for k in range(len(self)):
-            item = {"index": k, "direction": self.directions[k].tolist(), "rgb": self.rgb[k].tolist()}
-            if self.solid_angle is not None:
-                item["solid_angle"] = float(self.solid_angle[k])
-            if self.strong is not None:
-                item["strong"] = bool(self.strong[k])
-            lights.append(item)
+        # whole arrays to lists once (not a tolist per light: 5000 lights a frame in `serve`)
+        lights = [{"index": k, "direction": d, "rgb": c}
+                  for k, (d, c) in enumerate(zip(self.directions.tolist(), self.rgb.tolist()))]
+        if self.solid_angle is not None:
+            for item, w in zip(lights, np.asarray(self.solid_angle, np.float64).tolist()):
+                item["solid_angle"] = w
+        if self.strong is not None:
+            for item, s in zip(lights, np.asarray(self.strong, bool).tolist()):
+                item["strong"] = s
         out = {"format": FORMAT, "frame": self.frame, "source": self.source, "method": self.method,
                "total_rgb": self.total_rgb.tolist(), "lights": lights}
         for key, value in self.extra.items():

@@ -127,7 +127,8 @@ class App:
         packet = self.hub.latest
         if packet is None:
             return web.Response(status=503, text='{"error": "no frame yet"}\n', content_type="application/json")
-        return web.Response(text=packet.json, content_type="application/json")
+        text = await asyncio.get_running_loop().run_in_executor(None, lambda: packet.json)   # off the loop
+        return web.Response(text=text, content_type="application/json")
 
     async def events(self, request):
         if self._foreign(request):
@@ -144,7 +145,8 @@ class App:
                     text = json.dumps({"state": item.state, "message": item.message})
                     await response.write(f"event: status\ndata: {text}\n\n".encode())
                 else:
-                    await response.write(f"id: {item.frame}\nevent: lights\ndata: {item.json}\n\n".encode())
+                    text = await asyncio.get_running_loop().run_in_executor(None, lambda: item.json)
+                    await response.write(f"id: {item.frame}\nevent: lights\ndata: {text}\n\n".encode())
         except (ConnectionResetError, asyncio.CancelledError):
             pass
         finally:

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -31,13 +32,24 @@ JPEG_QUALITY = 85
 
 @dataclass(frozen=True)
 class Packet:
-    """One frame, ready for the pages: the binary message and the light-set JSON text."""
+    """One frame, ready for the pages: the binary message, and the light set whose JSON text (:attr:`json`) is
+    made when a follower first asks for it (``/lights/latest.json``, ``/lights/stream``), not for every frame."""
 
     frame: int
     capture_time: float
     message: bytes
-    json: str
+    lights: object = field(repr=False)
+    ev: float = 0.0
     ended: bool = False
+
+    @cached_property
+    def json(self) -> str:
+        """The light set (CONVENTIONS.md light-set JSON) with ``exposure_ev``."""
+        import json
+
+        d = self.lights.to_dict()
+        d["exposure_ev"] = self.ev
+        return json.dumps(d)
 
 
 @dataclass(frozen=True)
@@ -127,17 +139,13 @@ def plate_jpeg(envmap, ev: float) -> bytes:
 
 
 def make_packet(lights, envmap, capture_time: float, fps: float, ended: bool = False) -> Packet:
-    """The message and JSON of one light set and its frame's map."""
-    import json
-
+    """The message of one light set and its frame's map (its JSON made on demand: :attr:`Packet.json`)."""
     ev = default_ev(envmap) if envmap is not None else 0.0
     plate = plate_jpeg(envmap, ev) if envmap is not None else b""
     strong = lights.strong if lights.strong is not None else np.ones(len(lights), bool)
     message = encode_frame(lights.frame, capture_time, ev, lights.directions, lights.rgb, strong, plate, fps,
                            ENDED if ended else 0)
-    d = lights.to_dict()
-    d["exposure_ev"] = ev
-    return Packet(int(lights.frame), capture_time, message, json.dumps(d), ended)
+    return Packet(int(lights.frame), capture_time, message, lights, float(ev), ended)
 
 
 class Producer(threading.Thread):
@@ -162,6 +170,14 @@ class Producer(threading.Thread):
         self._stop_event.set()
 
     def run(self) -> None:
+        # BLAS on one thread: its small products gain nothing from a second one, and OpenBLAS's threads spin
+        # against the browser drawing on the same cores (a map's white exposure: 20 ms on one, 190 on two)
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1):
+            self._run()
+
+    def _run(self) -> None:
         times = []
         start = None
         try:
