@@ -129,27 +129,29 @@ def test_latest_json_is_a_light_set(server):
     assert len(lights) == 4 and np.allclose(np.linalg.norm(lights.directions, axis=1), 1.0)
 
 
-def test_event_stream_sends_light_sets_in_order(server):
+def test_event_stream_sends_light_sets_in_order():
     """``/lights/stream`` (Server-Sent Events): each ``lights`` event is a light set (its JSON made when asked
-    for, off the event loop), frames increasing, the stream's exposure beside it."""
-    with socket.create_connection(("127.0.0.1", server.port), timeout=60) as s:
-        s.sendall(f"GET /lights/stream HTTP/1.1\r\nHost: 127.0.0.1:{server.port}\r\n\r\n".encode())
+    for, off the event loop) with the stream's exposure, frames increasing, the last frame's set before the
+    source's ``ended`` status (newest wins: a follower may miss frames, never the last one)."""
+    with background_server("synthetic:static?frames=6&width=32", n=4) as srv, \
+            socket.create_connection(("127.0.0.1", srv.port), timeout=120) as s:
+        s.sendall(f"GET /lights/stream HTTP/1.1\r\nHost: 127.0.0.1:{srv.port}\r\n\r\n".encode())
         buf, events = b"", []
-        while len(events) < 3:
+        while not any(b"event: status" in e and b"ended" in e for e in events):
             chunk = s.recv(65536)
-            assert chunk, "the event stream closed"
+            assert chunk, "the event stream closed before the source's end"
             buf += chunk
             *done, buf = buf.split(b"\n\n")
-            events += [e for e in done if b"event: lights" in e]
+            events += done
     frames = []
-    for e in events:
+    for e in [e for e in events if b"event: lights" in e]:
         fields = dict(line.split(": ", 1) for line in e.decode().split("\n") if ": " in line)
         obj = json.loads(fields["data"])
         lights = LightSet.from_dict(obj)
         assert int(fields["id"]) == lights.frame and np.isfinite(obj["exposure_ev"])
         assert len(lights) == 4 and np.allclose(np.linalg.norm(lights.directions, axis=1), 1.0)
         frames.append(lights.frame)
-    assert frames == sorted(set(frames))
+    assert frames and frames == sorted(set(frames)) and frames[-1] == 5
 
 
 def test_random_messages_leave_it_serving(server):

@@ -23,8 +23,7 @@ import numpy as np
 
 #: The page's variants timed: (name, query); the first is the page as served.
 VARIANTS = (("as served", ""), ("every map redrawn", "&redraw=all"), ("ground by the light loop", "&ground=loop"),
-            ("no depth pre-pass", "&prepass=0"), ("weak lights as table", "&weak=table"),
-            ("loop ground, no pre-pass", "&ground=loop&prepass=0"))
+            ("weak lights as table", "&weak=table"), ("light loop unrolled", "&unroll=1"))
 #: Passes of the page's profile (milliseconds each, ended by a read-back).
 PASSES = ("lights", "objects", "ground", "output")
 #: The first frame's floor of issue 18 (seconds from the command to the page's first drawn frame).

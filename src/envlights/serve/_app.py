@@ -193,7 +193,9 @@ class App:
                     await ws.send_str(json.dumps({"type": "status", "state": item.state, "message": item.message}))
                 else:
                     acked.clear()
-                    await ws.send_bytes(item.message)
+                    # made by the first client that takes the frame, off the loop (exposure, plate, message)
+                    message = await asyncio.get_running_loop().run_in_executor(None, lambda: item.message)
+                    await ws.send_bytes(message)
         except (ConnectionResetError, asyncio.CancelledError, RuntimeError):
             pass
 

@@ -32,15 +32,30 @@ JPEG_QUALITY = 85
 
 @dataclass(frozen=True)
 class Packet:
-    """One frame, ready for the pages: the binary message, and the light set whose JSON text (:attr:`json`) is
-    made when a follower first asks for it (``/lights/latest.json``, ``/lights/stream``), not for every frame."""
+    """One frame for the pages: its light set and map, and what is made of them when a client first takes the frame
+    (:attr:`message`, :attr:`json`, made once and shared by every client). A frame that every page drops (a page
+    slower than the stream) costs no exposure, plate or message: the producer only makes the lights."""
 
     frame: int
     capture_time: float
-    message: bytes
     lights: object = field(repr=False)
-    ev: float = 0.0
+    envmap: object = field(default=None, repr=False)
+    fps: float = 0.0
     ended: bool = False
+
+    @cached_property
+    def ev(self) -> float:
+        """The exposure of ``envlights render`` for the frame's map (:func:`._tone.default_ev`), in stops."""
+        return float(default_ev(self.envmap)) if self.envmap is not None else 0.0
+
+    @cached_property
+    def message(self) -> bytes:
+        """The binary frame message of :mod:`._protocol` (lights, header, the plate as JPEG)."""
+        lights = self.lights
+        plate = plate_jpeg(self.envmap, self.ev) if self.envmap is not None else b""
+        strong = lights.strong if lights.strong is not None else np.ones(len(lights), bool)
+        return encode_frame(lights.frame, self.capture_time, self.ev, lights.directions, lights.rgb, strong, plate,
+                            self.fps, ENDED if self.ended else 0)
 
     @cached_property
     def json(self) -> str:
@@ -139,13 +154,8 @@ def plate_jpeg(envmap, ev: float) -> bytes:
 
 
 def make_packet(lights, envmap, capture_time: float, fps: float, ended: bool = False) -> Packet:
-    """The message of one light set and its frame's map (its JSON made on demand: :attr:`Packet.json`)."""
-    ev = default_ev(envmap) if envmap is not None else 0.0
-    plate = plate_jpeg(envmap, ev) if envmap is not None else b""
-    strong = lights.strong if lights.strong is not None else np.ones(len(lights), bool)
-    message = encode_frame(lights.frame, capture_time, ev, lights.directions, lights.rgb, strong, plate, fps,
-                           ENDED if ended else 0)
-    return Packet(int(lights.frame), capture_time, message, lights, float(ev), ended)
+    """The packet of one light set and its frame's map (its message and JSON made when first asked for)."""
+    return Packet(int(lights.frame), capture_time, lights, envmap, float(fps), ended)
 
 
 class Producer(threading.Thread):

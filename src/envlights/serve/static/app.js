@@ -98,7 +98,40 @@ const LIGHT_LOOP = `
     }
 `;
 
-function litShader(nmax, unroll) {
+// G-buffer pass: every object's nearest surface point (or the ground's exact point under the pixel: a plane reaching
+// to the horizon is two huge triangles whose interpolated position drifts by more than a shadow-map texel), its
+// normal turned towards the eye, its albedo. The light loop then runs once per pixel in a screen pass
+// (deferred shading, as the native renderer): a software rasteriser shades whole pixel blocks of every triangle
+// it touches, so a loop in the objects' own pass would run several times per pixel on a finely tessellated mesh.
+const GBUF_FS = `
+precision highp float;
+uniform vec3 albedo;
+uniform vec3 eye;
+uniform int isFloor;
+uniform float floorY;
+uniform vec3 camRight, camUp, camForward;
+uniform vec2 tanHalf;
+uniform vec2 size;
+in vec3 vPos;
+in vec3 vNormal;
+layout(location = 0) out vec4 gPos;
+layout(location = 1) out vec4 gNormal;
+layout(location = 2) out vec4 gAlbedo;
+void main() {
+    vec3 n = normalize(vNormal);
+    if (dot(n, eye - vPos) < 0.0) n = -n;
+    vec3 p = vPos;
+    if (isFloor == 1) {
+        vec2 ndc = 2.0 * gl_FragCoord.xy / size - 1.0;
+        vec3 d = camForward + ndc.x * tanHalf.x * camRight + ndc.y * tanHalf.y * camUp;
+        p = eye + d * ((floorY - eye.y) / d.y);
+    }
+    gPos = vec4(p, 1.0);
+    gNormal = vec4(n, float(isFloor));
+    gAlbedo = vec4(albedo, 1.0);
+}`;
+
+function lightShader(nmax, unroll) {
     let body = LIGHT_LOOP;
     if (unroll) {
         body = '';
@@ -117,39 +150,29 @@ uniform float tileSize;
 uniform sampler2D weakTable;
 uniform float weakRes;
 uniform int hasWeak;
-uniform vec3 albedo;
-uniform vec3 eye;
 uniform vec3 flatE;                  // the ground: its irradiance from the strong lights without shadows
 uniform vec3 invGround;              // the ground: 1 / its irradiance without shadows (0 where that is 0)
 uniform int weakSH;                  // 1: the weak lights as order-2 spherical harmonics (sh), not the table
 uniform vec3 sh[9];                  // irradiance SH coefficients, the clamped cosine's A_l folded in
-uniform int isFloor;                 // 1: the ground plane y = floorY (its points from the pixel's ray): the
-                                     // shadow catcher's deficit 1 - E_with / E_without, alpha 0 (ground.js)
-uniform float floorY;
-uniform vec3 camRight, camUp, camForward;
-uniform vec2 tanHalf;
-uniform vec2 size;
-in vec3 vPos;
-in vec3 vNormal;
+uniform highp sampler2D gPos;        // the G-buffer (GBUF_FS): point (w: 1 where a surface is), normal (w: 1 on
+uniform highp sampler2D gNormal;     // the ground: the shadow catcher's deficit 1 - E_with / E_without, alpha 0,
+uniform highp sampler2D gAlbedo;     // ground.js), albedo
 out vec4 colour;
 ` + OCT + `
 void main() {
-    vec3 n = normalize(vNormal);
-    if (dot(n, eye - vPos) < 0.0) n = -n;
-    vec4 p = vec4(vPos, 1.0);
-    if (isFloor == 1) {
-        // a plane reaching to the horizon is two huge triangles: its interpolated position drifts by more than a
-        // shadow-map texel, so the point is the exact intersection of the pixel centre's ray with the plane
-        vec2 ndc = 2.0 * gl_FragCoord.xy / size - 1.0;
-        vec3 d = camForward + ndc.x * tanHalf.x * camRight + ndc.y * tanHalf.y * camUp;
-        p = vec4(eye + d * ((floorY - eye.y) / d.y), 1.0);
-    }
+    ivec2 px = ivec2(gl_FragCoord.xy);
+    vec4 P = texelFetch(gPos, px, 0);
+    if (P.w == 0.0) discard;         // nothing drawn here (a block of such pixels skips the loop)
+    vec4 N = texelFetch(gNormal, px, 0);
+    vec3 n = N.xyz;
+    vec4 p = vec4(P.xyz, 1.0);
     vec3 diffuse = vec3(0.0);
     vec4 r3;
     vec3 a;
     float c, vis, tan_theta;
 ` + body + `
-    if (isFloor == 1) { colour = vec4(max((flatE - diffuse) * invGround, 0.0), 0.0); return; }
+    if (N.w > 0.5) { colour = vec4(max((flatE - diffuse) * invGround, 0.0), 0.0); return; }
+    vec3 albedo = texelFetch(gAlbedo, px, 0).rgb;
     vec3 radiance = albedo * (1.0 / 3.14159265358979) * diffuse;
     if (hasWeak == 1 && weakSH == 0) {
         vec2 uv = (oct_encode(n) * weakRes + 1.0) / (weakRes + 2.0);
@@ -298,7 +321,7 @@ class Page {
         r.outputColorSpace = THREE.LinearSRGBColorSpace;
         this.floatLinear = r.extensions.has('OES_texture_float_linear');
         this.hdr = new THREE.WebGLRenderTarget(this.width, this.height, {type: THREE.FloatType,
-            minFilter: THREE.NearestFilter, magFilter: THREE.NearestFilter, depthBuffer: true});
+            minFilter: THREE.NearestFilter, magFilter: THREE.NearestFilter, depthBuffer: false});
         this.weakTexels = texelDirections(WEAK_RES);
         this.weakTable = new Float32Array(4 * (WEAK_RES + 2) * (WEAK_RES + 2));
         this.weakTexture = new THREE.DataTexture(this.weakTable, WEAK_RES + 2, WEAK_RES + 2, THREE.RGBAFormat,
@@ -324,25 +347,22 @@ class Page {
                        row2: {value: new THREE.Vector4()}}, side: THREE.DoubleSide, colorWrite: false});
         this.casters = new THREE.Scene();
         this.objects = new THREE.Scene();
-        this.litMaterials = [];
+        // the G-buffer (GBUF_FS): the objects' points, normals and albedos, and the depth that keeps the nearest
+        this.gbuf = new THREE.WebGLRenderTarget(this.width, this.height, {type: THREE.FloatType, count: 3,
+            minFilter: THREE.NearestFilter, magFilter: THREE.NearestFilter, depthBuffer: true});
+        this.gbufMaterials = [];
         for (const o of scene.objects) {
-            const uniforms = {atlas: {value: null}, L: {value: this.rowsData},
-                grid: {value: new THREE.Vector2(1, 1)}, bias: {value: new THREE.Vector2(...BIAS)},
-                tileSize: {value: this.tile}, weakTable: {value: this.weakTexture},
-                weakRes: {value: WEAK_RES}, hasWeak: {value: 0}, albedo: {value: new THREE.Vector3(...o.albedo)},
-                eye: {value: new THREE.Vector3()}, nStrong: {value: 0}, isFloor: {value: o.floor ? 1 : 0},
-                floorY: {value: o.floor ? o.vertexData[1] : 0}, camRight: {value: new THREE.Vector3()},
-                camUp: {value: new THREE.Vector3()}, camForward: {value: new THREE.Vector3()},
-                tanHalf: {value: new THREE.Vector2()}, size: {value: new THREE.Vector2(this.width, this.height)},
-                flatE: {value: new THREE.Vector3()}, invGround: {value: new THREE.Vector3()},
-                weakSH: {value: this.weakSH ? 1 : 0}, sh: {value: this.shCoeffs}};
-            const m = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: LIT_VS,
-                fragmentShader: litShader(this.nmax, this.unroll), uniforms, side: THREE.DoubleSide});
-            this.litMaterials.push(m);
+            const m = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: LIT_VS, fragmentShader: GBUF_FS,
+                side: THREE.DoubleSide, uniforms: {albedo: {value: new THREE.Vector3(...o.albedo)},
+                    eye: {value: new THREE.Vector3()}, isFloor: {value: o.floor ? 1 : 0},
+                    floorY: {value: o.floor ? o.vertexData[1] : 0}, camRight: {value: new THREE.Vector3()},
+                    camUp: {value: new THREE.Vector3()}, camForward: {value: new THREE.Vector3()},
+                    tanHalf: {value: new THREE.Vector2()}, size: {value: new THREE.Vector2(this.width, this.height)}}});
+            this.gbufMaterials.push(m);
             const mesh = new THREE.Mesh(geometry(o.vertexData, o.normalData, o.faceData), m);
             mesh.frustumCulled = false;
             mesh.renderOrder = o.bounded ? 0 : 1;
-            mesh.userData = {floor: !!o.floor, material: m};
+            mesh.userData = {floor: !!o.floor};
             this.objects.add(mesh);
             if (o.casts) {
                 const c = new THREE.Mesh(geometry(o.shadowVertexData, null, o.shadowFaceData), this.shadowMaterial);
@@ -350,6 +370,17 @@ class Page {
                 this.casters.add(c);
             }
         }
+        // the light loop over the G-buffer's pixels, into the linear target
+        this.lightMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: QUAD_VS,
+            fragmentShader: lightShader(this.nmax, this.unroll), depthTest: false, depthWrite: false, uniforms: {
+                atlas: {value: null}, L: {value: this.rowsData}, nStrong: {value: 0},
+                grid: {value: new THREE.Vector2(1, 1)}, bias: {value: new THREE.Vector2(...BIAS)},
+                tileSize: {value: this.tile}, weakTable: {value: this.weakTexture}, weakRes: {value: WEAK_RES},
+                hasWeak: {value: 0}, flatE: {value: new THREE.Vector3()}, invGround: {value: new THREE.Vector3()},
+                weakSH: {value: this.weakSH ? 1 : 0}, sh: {value: this.shCoeffs},
+                gPos: {value: this.gbuf.textures[0]}, gNormal: {value: this.gbuf.textures[1]},
+                gAlbedo: {value: this.gbuf.textures[2]}}});
+        this.lightScene = quadScene(this.lightMaterial);
         this.floor = scene.objects.find((o) => o.floor) || null;
         this.footprints = null;
         if (this.floor) {
@@ -357,9 +388,6 @@ class Page {
             this.footprints = new Footprints(this.floor, casterSpheres(scene, 2 * (2 * R / this.tile)), BIAS);
         }
         this.groundE = [0, 0, 0];
-        this.prepass = q.get('prepass') !== '0';
-        this.depthMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: LIT_VS,
-            fragmentShader: 'out vec4 c; void main() { c = vec4(0.0); }', side: THREE.DoubleSide, colorWrite: false});
         this.dummy = new THREE.OrthographicCamera();
         this.outMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: QUAD_VS,
             fragmentShader: OUT_FS, depthTest: false, depthWrite: false, uniforms: {
@@ -452,11 +480,10 @@ class Page {
             const rows = new Float32Array(20 * this.nmax);
             rows.set(this.rowsData);
             this.rowsData = rows;
-            for (const m of this.litMaterials) {
-                m.fragmentShader = litShader(this.nmax, this.unroll);
-                m.uniforms.L.value = this.rowsData;
-                m.needsUpdate = true;
-            }
+            const m = this.lightMaterial;
+            m.fragmentShader = lightShader(this.nmax, this.unroll);
+            m.uniforms.L.value = this.rowsData;
+            m.needsUpdate = true;
         }
         if (this.count !== n) { this.rowsData.fill(0); this.mapDirs = []; this.count = n; }
         const all = this.mapDirs.length !== n || this.redrawAll;
@@ -546,44 +573,42 @@ class Page {
     }
 
     drawLinear() {
-        // the objects (alpha 1) with the light loop, then the ground's shadow-catcher deficit (alpha 0) over the
-        // ground pixels they leave, into the linear target
+        // the G-buffer of the objects (and of the ground where the light loop does it), then the light loop over its
+        // pixels into the linear target (objects alpha 1), then the ground's shadow-catcher deficit (alpha 0) over
+        // the ground pixels the objects leave
         const r = this.renderer;
-        for (const m of this.litMaterials) {
-            const u = m.uniforms;
-            u.atlas.value = this.atlas ? this.atlas.depthTexture : null;
-            u.grid.value.set(this.cols || 1, this.rows || 1);
-            u.hasWeak.value = this.nWeak > 0 ? 1 : 0;
-            u.nStrong.value = this.nStrong || 0;
-            u.eye.value.copy(this.camera.position);
-            u.size.value.set(this.width, this.height);
-            u.flatE.value.set(...(this.flatE || [0, 0, 0]));
-            u.invGround.value.set(...(this.invGround || [0, 0, 0]));
-            this.cameraBasis(u);
+        for (const m of this.gbufMaterials) {
+            m.uniforms.eye.value.copy(this.camera.position);
+            m.uniforms.size.value.set(this.width, this.height);
+            this.cameraBasis(m.uniforms);
         }
-        r.setRenderTarget(this.hdr);
-        r.setClearColor(0x000000, 0);
-        r.clear(true, true, false);
         const loop = this.groundLoop || !this.footprints;
         for (const m of this.objects.children) m.visible = loop || !m.userData.floor;
-        if (this.prepass) {
-            // depth first: the light loop then runs once per pixel, not for the hidden fragments drawn before the
-            // nearest (both faces of closed meshes are drawn)
-            this.objects.overrideMaterial = this.depthMaterial;
-            r.render(this.objects, this.camera);
-            this.objects.overrideMaterial = null;
-        }
+        r.setRenderTarget(this.gbuf);
+        r.setClearColor(0x000000, 0);
+        r.clear(true, true, false);
         r.render(this.objects, this.camera);
         for (const m of this.objects.children) m.visible = true;
+        const u = this.lightMaterial.uniforms;
+        u.atlas.value = this.atlas ? this.atlas.depthTexture : null;
+        u.grid.value.set(this.cols || 1, this.rows || 1);
+        u.hasWeak.value = this.nWeak > 0 ? 1 : 0;
+        u.nStrong.value = this.nStrong || 0;
+        u.flatE.value.set(...(this.flatE || [0, 0, 0]));
+        u.invGround.value.set(...(this.invGround || [0, 0, 0]));
+        r.setRenderTarget(this.hdr);
+        r.clear(true, false, false);
+        r.render(this.lightScene, this.dummy);
         if (this.profile) this.lapObjects = this.syncTime(this.hdr);
         if (loop || !this.atlas || !this.footprints.quads) return;
-        const u = this.footprints.material.uniforms;
-        u.atlas.value = this.atlas.depthTexture;
-        u.grid.value.set(this.cols, this.rows);
-        u.tileSize.value = this.tile;
-        u.eye.value.copy(this.camera.position);
-        u.size.value.set(this.width, this.height);
-        this.cameraBasis(u);
+        const f = this.footprints.material.uniforms;
+        f.atlas.value = this.atlas.depthTexture;
+        f.gPos.value = this.gbuf.textures[0];
+        f.grid.value.set(this.cols, this.rows);
+        f.tileSize.value = this.tile;
+        f.eye.value.copy(this.camera.position);
+        f.size.value.set(this.width, this.height);
+        this.cameraBasis(f);
         r.render(this.footprints.scene, this.camera);
     }
 
@@ -620,6 +645,7 @@ class Page {
         // every program of the page, compiled while the first frame is on its way
         const r = this.renderer;
         r.compile(this.objects, this.camera);
+        r.compile(this.lightScene, this.dummy);
         r.compile(this.casters, this.dummy);
         if (this.footprints) r.compile(this.footprints.scene, this.camera);
         r.compile(this.outScene, this.dummy);

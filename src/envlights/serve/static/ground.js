@@ -46,6 +46,7 @@ uniform float floorY;
 uniform vec3 eye, camRight, camUp, camForward;
 uniform vec2 tanHalf;
 uniform vec2 size;
+uniform highp sampler2D gPos;        // the page's G-buffer points: w = 1 where an object hides the ground
 flat in vec4 r0;
 flat in vec4 r1;
 flat in vec4 r2;
@@ -61,6 +62,7 @@ bool shaded(int j, vec3 p, vec3 d) {  // the line from p towards the light passe
 }
 
 void main() {
+    if (texelFetch(gPos, ivec2(gl_FragCoord.xy), 0).w > 0.0) discard;
     // the exact point of the plane under the pixel centre (interpolating over a huge quad drifts by texels)
     vec2 ndc = 2.0 * gl_FragCoord.xy / size - 1.0;
     vec3 ray = camForward + ndc.x * tanHalf.x * camRight + ndc.y * tanHalf.y * camUp;
@@ -113,8 +115,7 @@ export class Footprints {
         const sph = Array.from({length: MAX_SPHERES}, (_, j) => new THREE.Vector4(...(spheres[j] ?
             [...spheres[j][0], spheres[j][1]] : [0, -1e30, 0, 0])));
         this.material = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: FOOTPRINT_VS,
-            fragmentShader: FOOTPRINT_FS, side: THREE.DoubleSide, depthWrite: false, depthTest: true,
-            depthFunc: THREE.LessEqualDepth, blending: THREE.CustomBlending, blendEquation: THREE.AddEquation,
+            fragmentShader: FOOTPRINT_FS, side: THREE.DoubleSide, depthWrite: false, depthTest: false, blending: THREE.CustomBlending, blendEquation: THREE.AddEquation,
             blendSrc: THREE.OneFactor, blendDst: THREE.OneFactor, blendSrcAlpha: THREE.ZeroFactor,
             blendDstAlpha: THREE.OneFactor,
             uniforms: {atlas: {value: null}, grid: {value: new THREE.Vector2(1, 1)},
@@ -122,7 +123,7 @@ export class Footprints {
                        rect: {value: new THREE.Vector4(x0, z0, x1, z1)}, floorY: {value: this.floorY},
                        eye: {value: new THREE.Vector3()}, camRight: {value: new THREE.Vector3()},
                        camUp: {value: new THREE.Vector3()}, camForward: {value: new THREE.Vector3()},
-                       tanHalf: {value: new THREE.Vector2()}, size: {value: new THREE.Vector2()}}});
+                       tanHalf: {value: new THREE.Vector2()}, size: {value: new THREE.Vector2()}, gPos: {value: null}}});
         this.geometry = new THREE.BufferGeometry();
         this.mesh = new THREE.Mesh(this.geometry, this.material);
         this.mesh.frustumCulled = false;
