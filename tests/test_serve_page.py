@@ -146,3 +146,30 @@ def test_page_composite_matches_native_composite(drawn):
     # 8-bit texture filtering (1/255 of a display step through the tone map's slope)
     bare = ~mask | (ground & (y_native >= y_plate))
     np.testing.assert_allclose(page[bare], plate[bare], rtol=0.02, atol=1e-3 * float(y_plate.max()))
+
+
+def test_moved_lights_maps_redrawn_as_a_fresh_page_draws_them():
+    """Only the shadow maps of the lights that moved are redrawn (their tiles cleared first): a page that drew light
+    set A and then B (four of A's lights turned 20 degrees, the others unchanged) shows what a fresh page drawing B
+    shows, to float rounding (the same maps, the same passes)."""
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(12, 3))
+    d[:, 1] = np.abs(d[:, 1]) + 0.3                                 # above the ground
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    moved = d.copy()
+    c, s = np.cos(np.radians(20)), np.sin(np.radians(20))
+    moved[:4] = moved[:4] @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]).T
+    rgb = rng.uniform(0.2, 1.0, size=(12, 3))
+    sets = [{"directions": x.ravel().tolist(), "rgb": rgb.ravel().tolist(), "strong": [1.0] * 12} for x in (d, moved)]
+    with background_server("synthetic:static?frames=1&width=32", n=12) as server, chromium() as browser:
+        pages = [open_page(browser, server.url + "?nows=1") for _ in range(2)]
+        maps = [pages[0].evaluate("(s) => window.envlights.drawSet(s).maps", sets[0]),
+                pages[0].evaluate("(s) => window.envlights.drawSet(s).maps", sets[1]),
+                pages[1].evaluate("(s) => window.envlights.drawSet(s).maps", sets[1])]
+        after, fresh = read_linear(pages[0]), read_linear(pages[1])
+        errors = pages[0].errors + pages[1].errors
+    assert errors == [] and maps == [12, 4, 12]
+    lit = fresh[..., 3] > 0
+    assert lit.sum() > 100
+    y_after, y_fresh = luminance(after[..., :3]), luminance(fresh[..., :3])
+    assert np.max(np.abs(y_after - y_fresh)) <= 1e-5 * np.max(y_fresh)

@@ -46,13 +46,36 @@ vec3 srgb(vec3 x) {
     return mix(12.92 * x, 1.055 * pow(x, vec3(1.0 / 2.4)) - 0.055, step(vec3(0.0031308), x));
 }`;
 
+// Shadow pass: the maps of every light that moved in one instanced draw into the depth atlas (as the native
+// renderer, envlights/render/gl/_shadows.py). Instance i draws light k = light[i]: its rows (a data texture of the
+// lights' 5 rows, the light loop's L) map a world point to (tile u, tile v, depth), every caster lying inside the
+// scene's bounding sphere and so inside its tile's margin; CLEAR_VS first sets those tiles' depth to 1.
 const SHADOW_VS = `
-uniform vec4 row0, row1, row2;
+precision highp float;
+uniform highp sampler2D rows;
+uniform vec2 grid;
+in float light;
 void main() {
+    int k = int(light + 0.5);
     vec4 p = vec4(position, 1.0);
-    vec3 a = vec3(dot(row0, p), dot(row1, p), dot(row2, p));
-    gl_Position = vec4(a.xy * 2.0 - 1.0, a.z * 2.0 - 1.0, 1.0);
+    vec3 a = vec3(dot(texelFetch(rows, ivec2(0, k), 0), p), dot(texelFetch(rows, ivec2(1, k), 0), p),
+                  dot(texelFetch(rows, ivec2(2, k), 0), p));
+    vec2 tile = vec2(texelFetch(rows, ivec2(3, k), 0).w, texelFetch(rows, ivec2(4, k), 0).w);
+    gl_Position = vec4((tile + a.xy) / grid * 2.0 - 1.0, a.z * 2.0 - 1.0, 1.0);
 }`;
+
+const CLEAR_VS = `
+precision highp float;
+uniform highp sampler2D rows;
+uniform vec2 grid;
+in float light;
+void main() {
+    int k = int(light + 0.5);
+    vec2 tile = vec2(texelFetch(rows, ivec2(3, k), 0).w, texelFetch(rows, ivec2(4, k), 0).w);
+    gl_Position = vec4((tile + position.xy) / grid * 2.0 - 1.0, 1.0, 1.0);
+}`;
+
+const NO_COLOUR_FS = 'out vec4 c; void main() { c = vec4(1.0); }';
 
 const QUAD_VS = `
 void main() { gl_Position = vec4(position.xy, 0.0, 1.0); }`;
@@ -341,10 +364,13 @@ class Page {
         this.camera = new THREE.PerspectiveCamera(50, this.width / this.height, 0.1, 1000);
         this.orbit = null;
         this.setCamera(scene.camera.origin, scene.camera.target, scene.camera.fov);
+        this.rowsTexture = this.lightRowsTexture();
+        const shadowUniforms = {rows: {value: this.rowsTexture}, grid: {value: new THREE.Vector2(1, 1)}};
         this.shadowMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: SHADOW_VS,
-            fragmentShader: 'out vec4 c; void main() { c = vec4(1.0); }',
-            uniforms: {row0: {value: new THREE.Vector4()}, row1: {value: new THREE.Vector4()},
-                       row2: {value: new THREE.Vector4()}}, side: THREE.DoubleSide, colorWrite: false});
+            fragmentShader: NO_COLOUR_FS, uniforms: shadowUniforms, side: THREE.DoubleSide, colorWrite: false});
+        this.clearMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: CLEAR_VS,
+            fragmentShader: NO_COLOUR_FS, uniforms: shadowUniforms, side: THREE.DoubleSide, colorWrite: false,
+            depthFunc: THREE.AlwaysDepth});
         this.casters = new THREE.Scene();
         this.objects = new THREE.Scene();
         // the G-buffer (GBUF_FS): the objects' points, normals and albedos, and the depth that keeps the nearest
@@ -364,12 +390,9 @@ class Page {
             mesh.renderOrder = o.bounded ? 0 : 1;
             mesh.userData = {floor: !!o.floor};
             this.objects.add(mesh);
-            if (o.casts) {
-                const c = new THREE.Mesh(geometry(o.shadowVertexData, null, o.shadowFaceData), this.shadowMaterial);
-                c.frustumCulled = false;
-                this.casters.add(c);
-            }
         }
+        this.casterMesh = this.instancedCasters(scene.objects.filter((o) => o.casts));
+        this.casters.add(this.casterMesh);
         // the light loop over the G-buffer's pixels, into the linear target
         this.lightMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: QUAD_VS,
             fragmentShader: lightShader(this.nmax, this.unroll), depthTest: false, depthWrite: false, uniforms: {
@@ -400,6 +423,44 @@ class Page {
         this.plateTexture = null;
         this.frame = null;
         this.shadowMapsDrawn = 0;
+    }
+
+    lightRowsTexture() {
+        // the strong lights' rows (rowsData: 5 RGBA texels a light, row k of the texture = light k)
+        const t = new THREE.DataTexture(this.rowsData, 5, this.nmax, THREE.RGBAFormat, THREE.FloatType);
+        t.minFilter = t.magFilter = THREE.NearestFilter;
+        t.needsUpdate = true;
+        return t;
+    }
+
+    instancedCasters(casters) {
+        // every caster's shadow proxy in one geometry, drawn once per light that moved (per instance: its index);
+        // beside it the unit quad that clears those lights' tiles
+        let nv = 0, nf = 0;
+        for (const o of casters) { nv += o.shadowVertexData.length / 3; nf += o.shadowFaceData.length; }
+        const pos = new Float32Array(3 * nv), idx = new Uint32Array(nf);
+        let v = 0, f = 0;
+        for (const o of casters) {
+            pos.set(o.shadowVertexData, 3 * v);
+            for (let i = 0; i < o.shadowFaceData.length; ++i) idx[f + i] = o.shadowFaceData[i] + v;
+            v += o.shadowVertexData.length / 3; f += o.shadowFaceData.length;
+        }
+        const make = (positions, index, material) => {
+            const g = new THREE.InstancedBufferGeometry();
+            g.setAttribute('position', new THREE.BufferAttribute(positions, 3));
+            g.setIndex(new THREE.BufferAttribute(index, 1));
+            g.setAttribute('light', new THREE.InstancedBufferAttribute(new Float32Array(this.nmax), 1));
+            g.instanceCount = 0;
+            const m = new THREE.Mesh(g, material);
+            m.frustumCulled = false;
+            return m;
+        };
+        const quad = make(new Float32Array([0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0]), new Uint32Array([0, 1, 2, 0, 2, 3]),
+                          this.clearMaterial);
+        this.tileClear = new THREE.Scene();
+        this.tileClear.add(quad);
+        this.clearMesh = quad;
+        return make(pos, idx, this.shadowMaterial);
     }
 
     setCamera(origin, target, fov) {
@@ -484,6 +545,10 @@ class Page {
             m.fragmentShader = lightShader(this.nmax, this.unroll);
             m.uniforms.L.value = this.rowsData;
             m.needsUpdate = true;
+            this.rowsTexture.dispose();
+            this.rowsTexture = this.shadowMaterial.uniforms.rows.value = this.lightRowsTexture();
+            for (const mesh of [this.casterMesh, this.clearMesh])
+                mesh.geometry.setAttribute('light', new THREE.InstancedBufferAttribute(new Float32Array(this.nmax), 1));
         }
         if (this.count !== n) { this.rowsData.fill(0); this.mapDirs = []; this.count = n; }
         const all = this.mapDirs.length !== n || this.redrawAll;
@@ -505,23 +570,21 @@ class Page {
                               o + 12);
         }
         this.nStrong = n;
-        const t = this.atlas;
-        t.scissorTest = true;
-        for (const k of redraw) {
-            const x = (k % this.cols) * this.tile, y = Math.floor(k / this.cols) * this.tile;
-            t.viewport.set(x, y, this.tile, this.tile);
-            t.scissor.set(x, y, this.tile, this.tile);
+        this.rowsTexture.needsUpdate = true;
+        if (redraw.length) {
+            const t = this.atlas;
             r.setRenderTarget(t);
-            r.clear(false, true, false);
-            const u = this.shadowMaterial.uniforms, o = 20 * k, q = this.rowsData;
-            u.row0.value.set(q[o], q[o + 1], q[o + 2], q[o + 3]);
-            u.row1.value.set(q[o + 4], q[o + 5], q[o + 6], q[o + 7]);
-            u.row2.value.set(q[o + 8], q[o + 9], q[o + 10], q[o + 11]);
+            if (all) r.clear(false, true, false);
+            this.shadowMaterial.uniforms.grid.value.set(this.cols, this.rows);
+            for (const mesh of all ? [this.casterMesh] : [this.clearMesh, this.casterMesh]) {
+                const a = mesh.geometry.attributes.light;
+                a.array.set(redraw);
+                a.needsUpdate = true;
+                mesh.geometry.instanceCount = redraw.length;
+            }
+            if (!all) r.render(this.tileClear, this.dummy);
             r.render(this.casters, this.dummy);
         }
-        t.scissorTest = false;
-        t.viewport.set(0, 0, t.width, t.height);
-        t.scissor.set(0, 0, t.width, t.height);
         this.shadowMapsDrawn = redraw.length;
     }
 
@@ -647,6 +710,7 @@ class Page {
         r.compile(this.objects, this.camera);
         r.compile(this.lightScene, this.dummy);
         r.compile(this.casters, this.dummy);
+        r.compile(this.tileClear, this.dummy);
         if (this.footprints) r.compile(this.footprints.scene, this.camera);
         r.compile(this.outScene, this.dummy);
     }
