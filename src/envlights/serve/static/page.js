@@ -150,16 +150,27 @@ export class Page {
     }
 
     setLights(f) {
-        // strong lights (below the horizon dropped where a ground hides them, as the native renderer does)
+        // strong lights as [[unit direction, rgb], ...]; the weak ones (thousands) in reused typed arrays, without
+        // an object per light; below the horizon dropped where a ground hides them, as the native renderer does
         const ground = this.scene.ground;
-        const strong = [], weak = [];
+        const strong = [];
+        if (!this.weakDirs || this.weakDirs.length < 3 * f.n) {
+            this.weakDirs = new Float32Array(3 * f.n);
+            this.weakRgb = new Float32Array(3 * f.n);
+        }
+        const wd = this.weakDirs, wc = this.weakRgb;
+        let m = 0;
         for (let k = 0; k < f.n; ++k) {
-            const d = [f.directions[3 * k], f.directions[3 * k + 1], f.directions[3 * k + 2]];
-            const l = Math.hypot(d[0], d[1], d[2]);
-            if (!(l > 0)) continue;
-            const dn = d.map((x) => x / l);
-            if (ground && !(dn[1] > 0)) continue;
-            (f.strong[k] > 0 ? strong : weak).push([dn, [f.rgb[3 * k], f.rgb[3 * k + 1], f.rgb[3 * k + 2]]]);
+            const x = f.directions[3 * k], y = f.directions[3 * k + 1], z = f.directions[3 * k + 2];
+            const l = Math.hypot(x, y, z);
+            if (!(l > 0) || (ground && !(y > 0))) continue;
+            if (f.strong[k] > 0) {
+                strong.push([[x / l, y / l, z / l], [f.rgb[3 * k], f.rgb[3 * k + 1], f.rgb[3 * k + 2]]]);
+                continue;
+            }
+            wd[3 * m] = x / l; wd[3 * m + 1] = y / l; wd[3 * m + 2] = z / l;
+            wc[3 * m] = f.rgb[3 * k]; wc[3 * m + 1] = f.rgb[3 * k + 1]; wc[3 * m + 2] = f.rgb[3 * k + 2];
+            ++m;
         }
         this.strongLights = strong;
         if (this.shadows.update(strong)) {          // more strong lights than the light loop was made for
@@ -168,9 +179,9 @@ export class Page {
             m.uniforms.L.value = this.shadows.rowsData;
             m.needsUpdate = true;
         }
-        this.weak.update(weak);
+        this.weak.update(wd, wc, m);
         // the bare ground's irradiance E_without (strong + weak, no shadow) and each strong light's share of it
-        const eu = groundIrradiance(strong), ew = groundIrradiance(weak);
+        const eu = groundIrradiance(strong), ew = this.weak.ground;
         this.flatE = eu;
         this.invGround = [0, 1, 2].map((i) => (eu[i] + ew[i] > 0 ? 1 / (eu[i] + ew[i]) : 0));
         if (this.footprints && !this.groundLoop) {

@@ -28,6 +28,7 @@ export class WeakLights {
     constructor(sh, floatLinear) {
         this.sh = sh;
         this.n = 0;
+        this.ground = [0, 0, 0];
         this.coefficients = Array.from({length: 9}, () => new THREE.Vector3());
         this.texels = texelDirections(WEAK_RES);
         this.table = new Float32Array(4 * (WEAK_RES + 2) * (WEAK_RES + 2));
@@ -36,38 +37,48 @@ export class WeakLights {
         this.texture.minFilter = this.texture.magFilter = floatLinear ? THREE.LinearFilter : THREE.NearestFilter;
     }
 
-    update(lights) {
-        // lights: [[unit direction, rgb], ...]
-        this.n = lights.length;
-        if (this.sh) this.updateSH(lights); else this.updateTable(lights);
+    update(dirs, rgb, n) {
+        // the first n lights of dirs (unit directions) and rgb, 3 floats each; also their irradiance of the bare
+        // ground (normal +y): ground = sum_j max(0, d_j.y) rgb_j
+        this.n = n;
+        const e = [0, 0, 0];
+        for (let j = 0; j < n; ++j) {
+            const y = dirs[3 * j + 1];
+            if (y > 0) { e[0] += y * rgb[3 * j]; e[1] += y * rgb[3 * j + 1]; e[2] += y * rgb[3 * j + 2]; }
+        }
+        this.ground = e;
+        if (this.sh) this.updateSH(dirs, rgb, n); else this.updateTable(dirs, rgb, n);
     }
 
-    updateTable(lights) {
+    updateTable(dirs, rgb, n) {
         // the weak lights' irradiance at every texel of the octahedral table (its border included), summed
         // exactly over the lights; the shader interpolates between texels (as the native renderer's table)
-        const table = this.table, dirs = this.texels, m = dirs.length / 3;
+        const table = this.table, tex = this.texels, m = tex.length / 3;
         table.fill(0);
-        for (const [d, rgb] of lights) {
-            const dx = d[0], dy = d[1], dz = d[2], r = rgb[0], g = rgb[1], b = rgb[2];
+        for (let j = 0; j < n; ++j) {
+            const dx = dirs[3 * j], dy = dirs[3 * j + 1], dz = dirs[3 * j + 2];
+            const r = rgb[3 * j], g = rgb[3 * j + 1], b = rgb[3 * j + 2];
             for (let t = 0, o = 0; t < m; ++t, o += 4) {
-                const c = dirs[3 * t] * dx + dirs[3 * t + 1] * dy + dirs[3 * t + 2] * dz;
+                const c = tex[3 * t] * dx + tex[3 * t + 1] * dy + tex[3 * t + 2] * dz;
                 if (c > 0) { table[o] += c * r; table[o + 1] += c * g; table[o + 2] += c * b; }
             }
         }
         this.texture.needsUpdate = true;
     }
 
-    updateSH(lights) {
+    updateSH(dirs, rgb, n) {
         // E(n) = sum_j max(0, n.d_j) rgb_j ~ sum_{l <= 2} A_l sum_m L_lm Y_lm(n), L_lm = sum_j rgb_j Y_lm(d_j),
         // A_0 = pi, A_1 = 2 pi / 3, A_2 = pi / 4 (Ramamoorthi and Hanrahan 2001)
-        const c = Array.from({length: 9}, () => [0, 0, 0]);
-        for (const [d, rgb] of lights) {
-            const [x, y, z] = d;
-            const Y = [0.282095, 0.488603 * y, 0.488603 * z, 0.488603 * x, 1.092548 * x * y, 1.092548 * y * z,
-                       0.315392 * (3 * z * z - 1), 1.092548 * x * z, 0.546274 * (x * x - y * y)];
-            for (let i = 0; i < 9; ++i) { c[i][0] += rgb[0] * Y[i]; c[i][1] += rgb[1] * Y[i]; c[i][2] += rgb[2] * Y[i]; }
+        const c = new Float64Array(27), Y = new Float64Array(9);
+        for (let j = 0; j < n; ++j) {
+            const x = dirs[3 * j], y = dirs[3 * j + 1], z = dirs[3 * j + 2];
+            Y[0] = 0.282095; Y[1] = 0.488603 * y; Y[2] = 0.488603 * z; Y[3] = 0.488603 * x;
+            Y[4] = 1.092548 * x * y; Y[5] = 1.092548 * y * z; Y[6] = 0.315392 * (3 * z * z - 1);
+            Y[7] = 1.092548 * x * z; Y[8] = 0.546274 * (x * x - y * y);
+            const r = rgb[3 * j], g = rgb[3 * j + 1], b = rgb[3 * j + 2];
+            for (let i = 0; i < 9; ++i) { c[3 * i] += r * Y[i]; c[3 * i + 1] += g * Y[i]; c[3 * i + 2] += b * Y[i]; }
         }
         const A = [PI, 2 * PI / 3, 2 * PI / 3, 2 * PI / 3, PI / 4, PI / 4, PI / 4, PI / 4, PI / 4];
-        for (let i = 0; i < 9; ++i) this.coefficients[i].set(A[i] * c[i][0], A[i] * c[i][1], A[i] * c[i][2]);
+        for (let i = 0; i < 9; ++i) this.coefficients[i].set(A[i] * c[3 * i], A[i] * c[3 * i + 1], A[i] * c[3 * i + 2]);
     }
 }
