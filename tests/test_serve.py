@@ -294,3 +294,30 @@ def test_the_page_is_exposed_as_render_is_also_where_the_white_limit_binds():
 
     studio = EnvMap.from_file(next(p for p in shipped_maps() if p.stem == "studio"))
     assert default_ev(studio) == default_exposure(studio) < median_exposure(studio) - 1.0
+
+
+def test_bench_serve_result_is_json():
+    """``envlights bench serve --json``: the floors of measured numpy values serialise (numpy bools are not JSON)."""
+    from envlights.bench._serve import _plain, floors
+
+    rows = [{"size": "640x360", "fps": np.float64(1.2), "native_fps": np.float64(2.0), "latency_p95_ms": np.float64(900),
+             "in_order": True}]
+    many = {"pages": 8, "stream_fps_n": np.float64(20), "stream_fps_1": np.float64(22), "in_order": np.bool_(True),
+            "stream_fps_clients": np.float64(21), "paused_rss_growth_mib": np.float64(3)}
+    out = json.loads(json.dumps(_plain({"floors": floors(rows, many, {"first_drawn_s": np.float64(4.0)})})))
+    assert [f[3] for f in out["floors"]] == [False, True, True, True, True, True, True, True]
+
+
+def test_back_faces_culled_only_on_closed_outward_meshes():
+    """The page culls the back faces of a mesh only when it bounds a volume wound outward (scene.bin's
+    ``closed``): the demo spheres (their UV seams welded) are; turned inside out, opened by one face, or the
+    ground plane, they are not."""
+    from envlights.serve._scene import is_closed_outward, read_scene_header
+
+    objects, *_, scene = demo_scene()
+    flags = {o["name"]: o["closed"] for o in read_scene_header(scene)["objects"]}
+    sphere = next(o for o in objects if o.name == "sphere0")
+    assert flags["sphere0"] and not flags["ground"]
+    assert is_closed_outward(sphere.vertices, sphere.faces)
+    assert not is_closed_outward(sphere.vertices, sphere.faces[:, ::-1])
+    assert not is_closed_outward(sphere.vertices, sphere.faces[1:])

@@ -23,7 +23,8 @@ import numpy as np
 
 #: The page's variants timed: (name, query); the first is the page as served.
 VARIANTS = (("as served", ""), ("every map redrawn", "&redraw=all"), ("ground by the light loop", "&ground=loop"),
-            ("weak lights as table", "&weak=table"), ("light loop unrolled", "&unroll=1"))
+            ("weak lights as table", "&weak=table"), ("light loop unrolled", "&unroll=1"),
+            ("back faces drawn", "&cull=0"))
 #: Passes of the page's profile (milliseconds each, ended by a read-back).
 PASSES = ("lights", "objects", "ground", "output")
 #: The first frame's floor of issue 18 (seconds from the command to the page's first drawn frame).
@@ -192,7 +193,16 @@ def serve_bench(source: str = "synthetic:moving-light", n: int = 72, weak: int =
                 f"{first['url_s']:.2f} s, page ready at {first['ready_s']:.2f} s, its first draw {first['draw_ms']:.0f} ms)")
         finally:
             browser.close()
-    return {"rows": rows, "many": many, "first": first, "floors": floors(rows, many, first), "angle": angle}
+    return _plain({"rows": rows, "many": many, "first": first, "floors": floors(rows, many, first), "angle": angle})
+
+
+def _plain(value):
+    """``value`` with numpy scalars as Python numbers and bools (JSON), lists and dicts walked."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def first_frame(browser, source: str, n: int, weak: int, size) -> dict:

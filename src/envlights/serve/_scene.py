@@ -27,6 +27,29 @@ def _is_floor(o, low: float) -> bool:
             and float(o.vertices[:, 1].max()) <= low + 1e-6)
 
 
+def is_closed_outward(vertices, faces) -> bool:
+    """True when the mesh bounds a volume with its faces wound outward: after welding vertices that coincide (to
+    1e-6 of the mesh's extent: a UV sphere's seam), every directed edge appears once and its reverse once (closed,
+    consistently wound, manifold), and the signed volume ``sum v0 . (v1 x v2) / 6`` is positive. Only the front
+    faces of such a mesh can be seen from outside it, so the page culls its back faces."""
+    v = np.asarray(vertices, np.float64).reshape(-1, 3)
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    if len(f) < 4 or len(v) < 4:
+        return False
+    scale = max(float(np.ptp(v, axis=0).max()), 1e-300)
+    _, weld = np.unique(np.round(v / (scale * 1e-6)).astype(np.int64), axis=0, return_inverse=True)
+    g = weld.ravel()[f]
+    if np.any((g[:, 0] == g[:, 1]) | (g[:, 1] == g[:, 2]) | (g[:, 2] == g[:, 0])):
+        return False
+    n = int(g.max()) + 1
+    a, b = g.ravel(), g[:, [1, 2, 0]].ravel()
+    edges = np.unique(a * n + b, return_counts=True)
+    if edges[1].max() > 1 or len(edges[0]) != len(a) or not np.isin(b * n + a, edges[0]).all():
+        return False
+    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    return float(np.einsum("ij,ij->", p0, np.cross(p1, p2))) > 0.0
+
+
 def scene_payload(objects, camera: dict, bounds, shadow_size: int = 256, extra: dict | None = None) -> bytes:
     """The ``/scene.bin`` bytes of ``objects`` (:class:`envlights.render.gl.SceneObject` or alike).
 
@@ -57,6 +80,7 @@ def scene_payload(objects, camera: dict, bounds, shadow_size: int = 256, extra: 
     for o in objects:
         item = {"name": o.name, "albedo": [float(a) for a in o.albedo], "bounded": bool(o.bounded),
                 "casts": bool(o.casts_shadows and o.bounded), "floor": _is_floor(o, low),
+                "closed": bool(o.bounded) and is_closed_outward(o.vertices, o.faces),
                 "vertices": add(o.vertices, "<f4"), "normals": add(o.normals, "<f4"), "faces": add(o.faces, "<u4")}
         if item["casts"]:
             sv, sf = o.shadow_mesh()

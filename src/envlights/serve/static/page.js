@@ -80,8 +80,9 @@ export class Page {
             minFilter: THREE.NearestFilter, magFilter: THREE.NearestFilter, depthBuffer: true});
         this.gbufMaterials = [];
         for (const o of scene.objects) {
+            // a closed, outward-wound mesh shows only its front faces (scene.bin's `closed`): its back faces culled
             const m = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: LIT_VS, fragmentShader: GBUF_FS,
-                side: THREE.DoubleSide, uniforms: {albedo: {value: new THREE.Vector3(...o.albedo)},
+                side: o.closed && q.get('cull') !== '0' ? THREE.FrontSide : THREE.DoubleSide, uniforms: {albedo: {value: new THREE.Vector3(...o.albedo)},
                     eye: {value: new THREE.Vector3()}, isFloor: {value: o.floor ? 1 : 0},
                     floorY: {value: o.floor ? o.vertexData[1] : 0}, camRight: {value: new THREE.Vector3()},
                     camUp: {value: new THREE.Vector3()}, camForward: {value: new THREE.Vector3()},
