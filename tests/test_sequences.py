@@ -233,3 +233,16 @@ def test_bluenoise_integrates_the_cosine_lobe(k, bluenoise_all, halton_10000):
     assert blue < IRRADIANCE_BOUNDS[k], (k, blue)
     if k <= 1000:
         assert blue < _irradiance_rms(halton_10000[:k], normals), k
+
+
+@pytest.mark.parametrize("name", ["halton", "sobol", "bluenoise"])
+def test_point_source_gives_the_sequence_and_fresh_arrays(name):
+    """A sampler's points (held per sequence: the blue-noise points without an engine) are the sequence's own,
+    prefix by prefix, and a caller may write into what it gets without changing what the next call gets."""
+    from envlights.sampling._sequences import PointSource
+
+    src = PointSource()
+    a = src.points(name, 300, seed=2)
+    assert np.array_equal(a, sequence(name, 300, seed=2))
+    a[:] = -1.0
+    assert np.array_equal(src.points(name, 100, seed=2), sequence(name, 100, seed=2))

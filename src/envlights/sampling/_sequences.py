@@ -174,6 +174,10 @@ class PointSource:
         key = (sequence, int(seed) if sequence == "sobol" else 0)
         engines = self.__dict__.setdefault("_engines", {})
         engine = engines.get(key)
+        if sequence == "bluenoise":      # the shipped points themselves, held: no engine, no scipy.stats import
+            if engine is None:
+                engine = engines[key] = shipped_bluenoise()
+            return engine[:n].copy()
         if engine is None:
             engine = engines[key] = make_engine(sequence, seed)
         return engine.reset().random(n)
