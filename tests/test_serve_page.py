@@ -173,3 +173,25 @@ def test_moved_lights_maps_redrawn_as_a_fresh_page_draws_them():
     assert lit.sum() > 100
     y_after, y_fresh = luminance(after[..., :3]), luminance(fresh[..., :3])
     assert np.max(np.abs(y_after - y_fresh)) <= 1e-5 * np.max(y_fresh)
+
+
+def test_negligible_shadows_left_out_change_the_ground_by_at_most_one_plate_step():
+    """The ground's pass leaves out the lights whose shadows together darken the ground by at most 1/255 (ground.js
+    NEGLIGIBLE): against the page that draws every light's shadows, the catcher's deficit differs by at most that,
+    and some lights were left out (low ones, whose long shadows cost the most)."""
+    rng = np.random.default_rng(5)
+    n = 40
+    elev = np.radians(np.r_[rng.uniform(2, 8, 12), rng.uniform(20, 80, n - 12)])
+    az = rng.uniform(0, 2 * np.pi, n)
+    d = np.stack([np.cos(elev) * np.sin(az), np.sin(elev), -np.cos(elev) * np.cos(az)], axis=1)
+    rgb = np.repeat(rng.uniform(0.5, 1.0, (n, 1)), 3, axis=1)
+    light_set = {"directions": d.ravel().tolist(), "rgb": rgb.ravel().tolist(), "strong": [1.0] * n}
+    with background_server("synthetic:static?frames=1&width=32", n=n) as server, chromium() as browser:
+        pages = [open_page(browser, server.url + "?nows=1" + q) for q in ("", "&skip=0")]
+        skipped = [p.evaluate("(s) => window.envlights.drawSet(s).skipped", light_set) for p in pages]
+        lean, full = (read_linear(p) for p in pages)
+        errors = pages[0].errors + pages[1].errors
+    assert errors == [] and skipped[1] == 0 and skipped[0] > 0
+    ground = (full[..., 3] == 0) & (full[..., :3].max(axis=-1) > 0)         # the catcher's pixels with a deficit
+    assert ground.sum() > 100
+    assert np.abs(lean[..., :3] - full[..., :3])[ground].max() <= 1 / 255 + 1e-5

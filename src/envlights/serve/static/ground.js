@@ -131,6 +131,8 @@ export class Footprints {
         this.scene.add(this.mesh);
         this.capacity = 0;
         this.quads = 0;
+        this.skipped = 0;
+        this.keepAll = false;            // true: every light's ellipses, the negligible ones too (to measure)
     }
 
     // One quad per (strong light, object): the bounding rectangle on the ground of the ellipse where the cylinder
@@ -139,10 +141,12 @@ export class Footprints {
     // weights: w_k (3 a light); cols: the atlas's columns.
     update(n, rows, weights, cols) {
         const S = this.spheres.length, quads = [];
+        const skip = this.keepAll ? new Set() : negligible(n, weights);
+        this.skipped = skip.size;
         for (let k = 0; k < n; ++k) {
             const o = 20 * k, d = [rows[o + 12], rows[o + 13], rows[o + 14]];
             const w = [weights[3 * k], weights[3 * k + 1], weights[3 * k + 2]];
-            if (!(d[1] > 0) || !(w[0] > 0 || w[1] > 0 || w[2] > 0)) continue;
+            if (!(d[1] > 0) || !(w[0] > 0 || w[1] > 0 || w[2] > 0) || skip.has(k)) continue;
             let ex = d[0], ez = d[2];
             const l = Math.hypot(ex, ez);
             if (l > 1e-9) { ex /= l; ez /= l; } else { ex = 1; ez = 0; }
@@ -184,6 +188,25 @@ export class Footprints {
         g.setDrawRange(0, 6 * m);
         this.quads = m;
     }
+}
+
+// The lights whose shadows together darken the ground by at most NEGLIGIBLE (in the ratio E_with / E_without, every
+// channel): the deficit is sum_k w_k (1 - vis_k) <= sum_k w_k, so leaving out the lights of smallest w_k while
+// their w add up to at most NEGLIGIBLE changes the ratio by at most that -- one step of the 8-bit plate it darkens.
+// They are the low lights, whose long shadows are most of the pass's pixels.
+export const NEGLIGIBLE = 1 / 255;
+
+export function negligible(n, weights) {
+    const order = Array.from({length: n}, (_, k) => k);
+    const big = (k) => Math.max(weights[3 * k], weights[3 * k + 1], weights[3 * k + 2]);
+    order.sort((a, b) => big(a) - big(b));
+    const out = new Set(), sum = [0, 0, 0];
+    for (const k of order) {
+        for (let i = 0; i < 3; ++i) sum[i] += Math.max(weights[3 * k + i], 0);
+        if (Math.max(sum[0], sum[1], sum[2]) > NEGLIGIBLE) break;
+        out.add(k);
+    }
+    return out;
 }
 
 // The ground's irradiance without shadows, sum_k max(0, d_k.y) rgb_k, of [[d, rgb], ...].

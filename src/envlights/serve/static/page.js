@@ -110,6 +110,7 @@ export class Page {
         if (this.floor) {
             const R = scene.bounds.radius * this.tile / (this.tile - 2 * MARGIN);
             this.footprints = new Footprints(this.floor, casterSpheres(scene, 2 * (2 * R / this.tile)), BIAS);
+            this.footprints.keepAll = q.get('skip') === '0';
         }
         this.groundE = [0, 0, 0];
         this.dummy = new THREE.OrthographicCamera();
@@ -304,8 +305,10 @@ export class Page {
         this.sync(null);
         const t3 = performance.now(), quads = this.footprints ? this.footprints.quads : 0;
         this.times = this.profile ? {lights: t1 - t0, objects: this.lapObjects - t1, ground: t2 - this.lapObjects,
-                                     output: t3 - t2, maps: this.shadows.drawn, quads}
-            : {total: t3 - t0, maps: this.shadows.drawn, quads};
+                                     output: t3 - t2, maps: this.shadows.drawn, quads,
+                                     skipped: this.footprints ? this.footprints.skipped : 0}
+            : {total: t3 - t0, maps: this.shadows.drawn, quads,
+                                     skipped: this.footprints ? this.footprints.skipped : 0};
     }
 
     readComposite() {
