@@ -195,3 +195,27 @@ def test_negligible_shadows_left_out_change_the_ground_by_at_most_one_plate_step
     ground = (full[..., 3] == 0) & (full[..., :3].max(axis=-1) > 0)         # the catcher's pixels with a deficit
     assert ground.sum() > 100
     assert np.abs(lean[..., :3] - full[..., :3])[ground].max() <= 1 / 255 + 1e-5
+
+
+def test_more_strong_lights_than_the_page_was_made_for_draw_every_map():
+    """A page compiled for 8 strong lights (no n_strong in the scene) that drew 8 and then gets 16 grows its light
+    loop and draws all 16 maps: it shows what a fresh page drawing the 16 shows (three.js fixes an instanced
+    geometry's largest instance count at its first draw; a longer attribute set later drew only the first 8)."""
+    rng = np.random.default_rng(11)
+
+    def light_set(n):
+        elev, az = np.radians(rng.uniform(20, 80, n)), rng.uniform(0, 2 * np.pi, n)
+        d = np.stack([np.cos(elev) * np.sin(az), np.sin(elev), -np.cos(elev) * np.cos(az)], axis=1)
+        return {"directions": d.ravel().tolist(), "rgb": [0.8] * (3 * n), "strong": [1.0] * n}
+
+    first, second = light_set(8), light_set(16)
+    with background_server("synthetic:static?frames=1&width=32", n=16) as server, chromium() as browser:
+        grown, fresh = (open_page(browser, server.url + "?nows=1") for _ in range(2))
+        assert grown.evaluate("window.envlights.page.shadows.nmax") == 8
+        grown.evaluate("(s) => window.envlights.drawSet(s)", first)
+        maps = [grown.evaluate("(s) => window.envlights.drawSet(s).maps", second),
+                fresh.evaluate("(s) => window.envlights.drawSet(s).maps", second)]
+        a, b = read_linear(grown), read_linear(fresh)
+        errors = grown.errors + fresh.errors
+    assert errors == [] and maps == [16, 16]
+    assert np.max(np.abs(a - b)) <= 1e-5 * np.max(np.abs(b))

@@ -8,6 +8,7 @@ import {CLEAR_VS, NO_COLOUR_FS, SHADOW_VS} from './shaders.js';
 
 export const TOLERANCE = 0.05;     // a light that turned by less than TOLERANCE / tile rad keeps its map
 export const MARGIN = 2;           // texels of margin in each tile
+export const MAX_LIGHTS = 1024;    // strong lights at most (the server sends at most 180: serve/_scene.py)
 
 const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 
@@ -67,7 +68,9 @@ export class ShadowAtlas {
         const g = new THREE.InstancedBufferGeometry();
         g.setAttribute('position', new THREE.BufferAttribute(positions, 3));
         g.setIndex(new THREE.BufferAttribute(index, 1));
-        g.setAttribute('light', new THREE.InstancedBufferAttribute(new Float32Array(this.nmax), 1));
+        // room for every light the page takes, from the start: three.js fixes an instanced geometry's largest
+        // instance count at its first draw, so a longer attribute set later would draw only the first maps
+        g.setAttribute('light', new THREE.InstancedBufferAttribute(new Float32Array(MAX_LIGHTS), 1));
         g.instanceCount = 0;
         const m = new THREE.Mesh(g, material);
         m.frustumCulled = false;
@@ -104,8 +107,6 @@ export class ShadowAtlas {
         this.rowsData = rows;
         this.rowsTexture.dispose();
         this.rowsTexture = this.shadowMaterial.uniforms.rows.value = this.makeRowsTexture();
-        for (const mesh of [this.casterMesh, this.clearMesh])
-            mesh.geometry.setAttribute('light', new THREE.InstancedBufferAttribute(new Float32Array(this.nmax), 1));
         return true;
     }
 
@@ -139,15 +140,14 @@ export class ShadowAtlas {
         this.rowsTexture.needsUpdate = true;
         if (redraw.length) {
             r.setRenderTarget(this.target);
-            if (all) r.clear(false, true, false);
             this.shadowMaterial.uniforms.grid.value.set(this.cols, this.rows);
-            for (const mesh of all ? [this.casterMesh] : [this.clearMesh, this.casterMesh]) {
+            for (const mesh of [this.clearMesh, this.casterMesh]) {
                 const a = mesh.geometry.attributes.light;
                 a.array.set(redraw);
                 a.needsUpdate = true;
                 mesh.geometry.instanceCount = redraw.length;
             }
-            if (!all) r.render(this.tileClear, this.camera);
+            r.render(this.tileClear, this.camera);
             r.render(this.casters, this.camera);
         }
         this.drawn = redraw.length;
