@@ -321,3 +321,20 @@ def test_back_faces_culled_only_on_closed_outward_meshes():
     assert is_closed_outward(sphere.vertices, sphere.faces)
     assert not is_closed_outward(sphere.vertices, sphere.faces[:, ::-1])
     assert not is_closed_outward(sphere.vertices, sphere.faces[1:])
+
+
+def test_frames_are_not_deflated(server):
+    """A browser offers per-message deflate; the server declines it (float32 lights and a JPEG shrink by a quarter
+    for about 17 ms of a core per message and per page)."""
+    with socket.create_connection(("127.0.0.1", server.port), timeout=60) as s:
+        s.sendall((f"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:{server.port}\r\nUpgrade: websocket\r\n"
+                   "Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
+                   "Sec-WebSocket-Extensions: permessage-deflate; client_max_window_bits\r\n\r\n").encode())
+        head = b""
+        while b"\r\n\r\n" not in head:
+            chunk = s.recv(4096)
+            assert chunk
+            head += chunk
+    status, *headers = head.split(b"\r\n\r\n")[0].decode().split("\r\n")
+    assert status.startswith("HTTP/1.1 101")
+    assert not any(h.lower().startswith("sec-websocket-extensions") for h in headers), headers

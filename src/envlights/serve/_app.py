@@ -162,7 +162,9 @@ class App:
             self.refused += 1
             LOG.warning("refused a WebSocket for Origin %r", request.headers.get("Origin", "")[:80])
             return web.Response(status=403, text="forbidden origin\n")
-        ws = web.WebSocketResponse(max_msg_size=MAX_CLIENT_MESSAGE)
+        # no per-message deflate: float32 lights and a JPEG shrink by a quarter for 17 ms of a core per message
+        # and per page (72 + 5000 lights), which would make each page cost the server what the stream costs
+        ws = web.WebSocketResponse(max_msg_size=MAX_CLIENT_MESSAGE, compress=False)
         await ws.prepare(request)
         page = self._next_page
         self._next_page += 1
