@@ -5,7 +5,7 @@ One code path for a GPU and for Mesa's llvmpipe (headless EGL, :mod:`._context`)
 1. the **shadow pass** (:class:`._shadows.ShadowAtlas`): one orthographic depth map per strong light, all in one
    instanced draw, redrawn only for the lights that moved or when the geometry moved;
 2. the **weak-light tables** (:class:`._weak.WeakTables`), rebuilt when the weak lights change;
-3. the **shading pass**: the map as background (bilinear in the pixel's ray direction, seamless at the lat-long
+3. the **shading pass** (:class:`._passes.FramePasses`): the map as background (bilinear in the pixel's ray direction, seamless at the lat-long
    seam and the poles, trilinear where a pixel spans several texels: :mod:`._background`), then every object, each fragment looping over the strong lights (hardware PCF
    lookup of the light's shadow map) and adding the weak lights' table lookups;
 4. with angular cuts set (:meth:`Renderer.set_cuts`), the **cuts pass** (:mod:`._cutpass`): each fragment loops
@@ -37,8 +37,8 @@ from ._background import MAX_LEVELS, pole_values, pyramid, stacked
 from ._cutpass import CutLights
 from ._frame import FrameTimes, _view_proj, own_radius, split_lights
 from ._scene import SceneObject, scene_bounds
-from ._shaders import (BASE_FS, CHUNK, GBUFFER_FS, GBUFFER_VS, GPU_CHUNK, LIGHTS_FS, LIGHTS_VS, MAX_STRONG,
-                       QUAD_VS, chunk_culling, source)
+from ._passes import FramePasses
+from ._shaders import CHUNK, GPU_CHUNK, MAX_STRONG
 from ._shadows import ShadowAtlas
 from ._weak import WeakTables, shadow_groups
 
@@ -107,7 +107,6 @@ class Renderer:
         self.soft_groups = int(soft_groups)
         self._groups = np.zeros((0, 3))
         self.soft_texture = None
-        self.depth_sampler = None
         self.unroll = is_software(self.ctx) if unroll is None else bool(unroll)
         self.chunk = (CHUNK if self.unroll else GPU_CHUNK) if chunk is None else int(chunk)
         if not 1 <= self.chunk <= GPU_CHUNK:
@@ -117,10 +116,7 @@ class Renderer:
         self.supersample = int(supersample)
         self.bias = tuple(float(b) for b in bias)
         ctx = self.ctx
-        self.gbuffer_prog = ctx.program(vertex_shader=GBUFFER_VS, fragment_shader=GBUFFER_FS)
-        self.base_prog = ctx.program(vertex_shader=QUAD_VS, fragment_shader=BASE_FS)
-        self._lights_progs: dict = {}
-        self.base_vao = ctx.vertex_array(self.base_prog, [])
+        self.passes = FramePasses(ctx)
         self.shadows = ShadowAtlas(ctx, shadow_size)
         self.weak = WeakTables(ctx, weak_res)
         self.cuts = CutLights(ctx)
@@ -128,8 +124,6 @@ class Renderer:
         self._env_levels = 0
         self._env_size = (1, 1)
         self._env_poles = (b"", b"")
-        self.fbo = self.colour = self.depth = self.gfbo = self.key_depth = None
-        self.gtex: list = []
         self.objects: list[SceneObject] = []
         self.vaos: list = []
         self.times = FrameTimes()
@@ -142,6 +136,18 @@ class Renderer:
         self.times_cuts = 0.0
         self.set_objects(objects)
         self.set_camera(camera)
+
+    # the shading pass's GL objects, as attributes of the renderer (the frame's textures: ``colour``, ``gtex``)
+    fbo = property(lambda self: self.passes.fbo)
+    gfbo = property(lambda self: self.passes.gfbo)
+    colour = property(lambda self: self.passes.colour)
+    depth = property(lambda self: self.passes.depth)
+    key_depth = property(lambda self: self.passes.key_depth)
+    gtex = property(lambda self: self.passes.gtex)
+    gbuffer_prog = property(lambda self: self.passes.gbuffer_prog)
+    base_prog = property(lambda self: self.passes.base_prog)
+    base_vao = property(lambda self: self.passes.base_vao)
+    depth_sampler = property(lambda self: self.passes.depth_sampler)
 
     # ------------------------------------------------------------------------------------------ scene
     def set_objects(self, objects) -> None:
@@ -156,8 +162,7 @@ class Renderer:
         for o in objects:
             data = np.hstack([o.vertices, o.normals]).astype("f4")
             vbo, ibo = self.ctx.buffer(data.tobytes()), self.ctx.buffer(o.faces.astype("u4").tobytes())
-            self.vaos.append(self.ctx.vertex_array(self.gbuffer_prog, [(vbo, "3f 3f", "in_pos", "in_normal")],
-                                                   index_buffer=ibo, index_element_size=4))
+            self.vaos.append(self.passes.object_vao(vbo, ibo))
         self.bounds = scene_bounds(objects) if objects else (np.zeros(3), 1.0)
         low = min((float(o.vertices[:, 1].min()) for o in objects if o.bounded), default=np.inf)
         floors = [k for k, o in enumerate(objects) if not o.bounded and np.all(o.normals[:, 1] > 0.999)
@@ -172,19 +177,7 @@ class Renderer:
         cam = _camera(camera)
         self.camera = cam
         size = (cam.width * self.supersample, cam.height * self.supersample)
-        if self.colour is None or self.colour.size != size:
-            for obj in (self.fbo, self.gfbo, self.colour, self.depth, self.key_depth, *self.gtex):
-                if obj is not None:
-                    obj.release()
-            from moderngl import NEAREST
-            self.colour = self.ctx.texture(size, 4, dtype="f4")
-            self.gtex = [self.ctx.texture(size, 4, dtype="f4") for _ in range(3)]
-            for t in self.gtex:
-                t.filter = (NEAREST, NEAREST)
-            self.depth = self.ctx.depth_renderbuffer(size)
-            self.key_depth = self.ctx.depth_renderbuffer(size)
-            self.fbo = self.ctx.framebuffer(color_attachments=[self.colour], depth_attachment=self.key_depth)
-            self.gfbo = self.ctx.framebuffer(color_attachments=self.gtex, depth_attachment=self.depth)
+        self.passes.resize(size)
         origin = np.asarray(cam.origin, np.float64)
         pts = np.concatenate([o.vertices for o in self.objects]) if self.objects else np.zeros((1, 3))
         dist = np.linalg.norm(pts - origin, axis=1)
@@ -306,7 +299,14 @@ class Renderer:
             ctx.finish()
         self.cuts.prepare(self._strong_dirs if self.weak_shadows != "none" else None)   # uploads if changed
         t2 = time.perf_counter()
-        self._shade()
+        cuts_ms = self.passes.draw(
+            camera=self.camera, view_proj=self.view_proj, objects=self.objects, vaos=self.vaos,
+            env=(self.env_texture, self._env_levels, self._env_size, self._env_poles), weak=self.weak,
+            cuts=self.cuts, shadows=self.shadows, n_strong=len(self._strong_dirs), ground=self._ground,
+            bias=self.bias, soft=self.weak_shadows == "soft", soft_texture=self.soft_texture, chunk=self.chunk,
+            unroll=self.unroll)
+        if cuts_ms is not None:
+            self.times_cuts = cuts_ms
         ctx.finish()
         t3 = time.perf_counter()
         times.shadow, times.weak, times.shading = (t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3
@@ -337,126 +337,10 @@ class Renderer:
             self.soft_texture.filter = (NEAREST, NEAREST)
         self.soft_texture.write(tan.tobytes())
 
-    def _lights_program(self, glossy: bool, clusters: bool):
-        soft = clusters and self.weak_shadows == "soft"
-        key = (glossy, clusters, soft)
-        if key not in self._lights_progs:
-            prog = self.ctx.program(vertex_shader=LIGHTS_VS,
-                                    fragment_shader=source(LIGHTS_FS, glossy, self.chunk, self.unroll and not soft,
-                                                           clusters, soft))   # unrolled soft taps: too big for llvmpipe
-            self._lights_progs[key] = (prog, self.ctx.vertex_array(prog, []))
-        return self._lights_progs[key]
-
-    def _set(self, prog, values: dict) -> None:
-        for name, value in values.items():
-            if name in prog:
-                if isinstance(value, bytes):
-                    prog[name].write(value)
-                else:
-                    prog[name].value = value
-
-    def _shade(self) -> None:
-        ctx, cam = self.ctx, self.camera
-        w, h = self.colour.size
-        eye = tuple(float(v) for v in cam.origin)
-        # G-buffer
-        self.gfbo.use()
-        ctx.viewport = (0, 0, w, h)
-        ctx.disable(ctx.BLEND | ctx.CULL_FACE)
-        ctx.enable(ctx.DEPTH_TEST)
-        ctx.depth_func = "<"
-        self.gfbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        self._set(self.gbuffer_prog, {"view_proj": self.view_proj.T.astype("f4").tobytes(), "eye": eye})
-        order = sorted(range(len(self.objects)), key=lambda k: not self.objects[k].bounded)   # near objects first
-        for k in order:
-            o = self.objects[k]
-            self._set(self.gbuffer_prog, {"albedo": tuple(float(a) for a in o.albedo), "specular": float(o.specular),
-                                          "glossiness": float(o.glossiness), "object_id": float(k + 1)})
-            self.vaos[k].render()
-        # base pass: background and weak lights; writes the culling key as depth
-        self.fbo.use()
-        self.fbo.depth_mask = True
-        ctx.viewport = (0, 0, w, h)
-        ctx.depth_func = "1"
-        for i, t in enumerate(self.gtex):
-            t.use(location=2 + i)
-        self.env_texture.use(location=0)
-        if self.weak.texture is not None:
-            self.weak.texture.use(location=5)
-        right, up, forward = cam.basis()
-        tan_x = float(np.tan(np.radians(cam.fov) / 2.0))
-        exps = np.zeros(16, np.float32)
-        exps[1:1 + len(self.weak.exponents)] = self.weak.exponents
-        self._set(self.base_prog, {
-            "env": 0, "g_pos": 2, "g_normal": 3, "g_material": 4, "weak_table": 5,
-            "cam_right": tuple(right), "cam_up": tuple(up), "cam_forward": tuple(forward), "eye": eye,
-            "tan_half": (tan_x, tan_x * cam.height / cam.width), "size": (float(w), float(h)),
-            "weak_layers": self.weak.layers, "weak_res": float(self.weak.res), "exponents": exps.tobytes(),
-            "pole_top": self._env_poles[0], "pole_bottom": self._env_poles[1], "env_levels": self._env_levels,
-            "env_size": self._env_size})
-        self.base_vao.render(vertices=3)
-        glossy = any(o.specular > 0 for o in self.objects)
-        if self.cuts.count:         # added, no depth test (so no depth write: the base pass's key stays)
-            t = time.perf_counter()
-            self.cuts.draw(glossy, eye, self._ground, shadows=self.shadows, bias=self.bias)
-            ctx.finish()
-            self.times_cuts = (time.perf_counter() - t) * 1e3
-            ctx.enable(ctx.DEPTH_TEST)
-        # strong lights, one chunk a pass, added; the depth test culls the pixels a chunk cannot light
-        n = len(self._strong_dirs)
-        if n == 0:
-            ctx.disable(ctx.DEPTH_TEST)
-            return
-        sh = self.shadows
-        sh.texture.use(location=1)
-        clusters = self.weak.cluster_count == n and n > 0
-        prog, vao = self._lights_program(glossy, clusters)
-        if clusters:
-            self.weak.clusters.use(location=6)
-        if clusters and self.weak_shadows == "soft":
-            if self.depth_sampler is None:
-                from moderngl import NEAREST
-                self.depth_sampler = ctx.sampler(repeat_x=False, repeat_y=False, filter=(NEAREST, NEAREST),
-                                                 compare_func="")
-            self.depth_sampler.texture = sh.texture
-            self.depth_sampler.use(location=8)
-            self.soft_texture.use(location=9)
-        self._set(prog, {
-            "atlas": 1, "g_pos": 2, "g_normal": 3, "g_material": 4, "eye": eye, "clusters": 6, "n_total": n,
-            "atlas_depth": 8, "soft_tan": 9,
-            "exponents": exps.tobytes(), "glossy_groups": self.weak.cluster_groups - 1 if clusters else 0,
-            "weak_res": float(self.weak.res),
-            "grid": (float(sh.cols), float(sh.rows)), "bias": self.bias, "tile_size": float(sh.tile)})
-        if "Chunk" in prog:
-            prog["Chunk"].binding = 0
-        ctx.enable(ctx.BLEND)
-        ctx.blend_func = ctx.ONE, ctx.ONE
-        ctx.blend_equation = ctx.FUNC_ADD
-        self.fbo.depth_mask = False
-        heights = sh.data[:, 3, 1]
-        size = self.chunk
-        radius = self.weak.cluster_radius if clusters else np.zeros(n)
-        for chunk in range(-(-n // size)):
-            part = heights[chunk * size:(chunk + 1) * size]
-            func, depth = chunk_culling(part, float(radius[chunk * size:(chunk + 1) * size].max()))
-            if "base" in prog:
-                prog["base"].value = chunk * size
-            ctx.depth_func = func
-            prog["quad_depth"].value = depth
-            if "n_chunk" in prog:
-                prog["n_chunk"].value = len(part)
-            sh.bind_chunk(chunk, 0, size)
-            vao.render(vertices=3)
-        self.fbo.depth_mask = True
-        ctx.disable(ctx.BLEND | ctx.DEPTH_TEST)
-        ctx.depth_func = "<"
-        if clusters and self.weak_shadows == "soft":
-            self.depth_sampler.clear(location=8)
-
     def read(self) -> np.ndarray:
         """Read the last frame back: ``(height, width, 3)`` float32, row 0 at the top, box-filtered samples."""
-        w, h = self.colour.size
-        raw = np.frombuffer(self.fbo.read(components=4, dtype="f4"), np.float32).reshape(h, w, 4)[::-1]
+        raw = self.passes.read()
+        h, w = raw.shape[:2]
         self.ids = np.rint(raw[..., 3]).astype(np.int32)
         rgb = raw[..., :3]
         self.samples = np.ascontiguousarray(rgb)
@@ -480,14 +364,10 @@ class Renderer:
         self.shadows.release()
         self.weak.release()
         self.cuts.release()
-        progs = [x for pair in self._lights_progs.values() for x in pair]
-        for obj in [*self.vaos, *progs, self.base_vao, self.gbuffer_prog, self.base_prog,
-                    self.env_texture, self.fbo, self.gfbo, self.colour, self.depth, self.key_depth, *self.gtex]:
+        for obj in [*self.vaos, self.env_texture, self.soft_texture]:
             if obj is not None:
                 obj.release()
+        self.passes.release()
         self.vaos = []
-        for obj in (self.soft_texture, self.depth_sampler):
-            if obj is not None:
-                obj.release()
-        self.soft_texture = self.depth_sampler = None
+        self.soft_texture = None
 
