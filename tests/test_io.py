@@ -167,7 +167,7 @@ def test_temporaries_of_killed_writers_are_removed_and_nothing_else(tmp_path):
     import tempfile
 
     from envlights.io import remove_stale_temporaries
-    from envlights.io._files import _temp_affixes
+    from envlights.io._temporaries import _temp_affixes
 
     out = tmp_path / "map05.json"
     out.write_text("{}")

@@ -12,7 +12,7 @@ Every name is imported on first use, so that the program can install its signal 
 #: Public names and the private module each lives in (imported on first use: ``import envlights.io._signals``,
 #: the first thing the program does, then costs nothing more).
 _WHERE = {"read_hdr": "_hdr", "write_exr": "_hdr", "write_hdr": "_hdr", "clamp_invalid": "_hdr", "FORMATS": "_hdr",
-          "atomic_path": "_files", "OutputPlan": "_files", "check_outputs": "_files", "active_plan": "_files", "remove_stale_temporaries": "_files", "stat_regular": "_json",
+          "atomic_path": "_files", "OutputPlan": "_files", "check_outputs": "_files", "active_plan": "_files", "remove_stale_temporaries": "_temporaries", "stat_regular": "_json",
           "read_json": "_json", "write_json": "_json", "read_jsonl": "_json", "write_jsonl": "_json",
           "Interrupted": "_signals", "held": "_signals", "closing": "_signals", "install_handlers": "_signals",
           "is_program": "_signals", "remove_temporaries": "_signals", "restore_handlers": "_signals"}
