@@ -18,10 +18,10 @@ from __future__ import annotations
 
 import math
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
-
-_GEOMETRY: dict = {}
 
 
 @njit(cache=True)
@@ -60,26 +60,55 @@ def _soft_cells(points, e_rgb, sa, dirs, half_width, rgb, omega):
             omega[b2] += w2 * sa[k]
 
 
-def _geometry(envmap, max_points):
-    key = (envmap.projection, envmap.shape, envmap.rotation.tobytes(), int(max_points))
-    if key not in _GEOMETRY:
-        h, w = envmap.shape
-        sa = envmap.solid_angles
-        b = 1
-        while (h // b) * (w // b) > max_points and b < min(h, w):
-            b *= 2
-        wb = -(-w // b)
-        block = ((np.arange(h)[:, None] // b) * wb + np.arange(w)[None, :] // b).ravel()
-        lit = np.flatnonzero(sa.ravel() > 0)
-        _, inverse = np.unique(block[lit], return_inverse=True)
-        nb = int(inverse.max()) + 1
-        sa_lit = sa.ravel()[lit].astype(np.float64)
-        m = envmap.directions.reshape(-1, 3)[lit] * sa_lit[:, None]
-        centre = np.stack([np.bincount(inverse, m[:, c], nb) for c in range(3)], axis=1)
-        centre /= np.linalg.norm(centre, axis=1, keepdims=True)
-        _GEOMETRY.clear()                              # one geometry at a time
-        _GEOMETRY[key] = (lit, inverse, nb, sa_lit, np.ascontiguousarray(centre), np.bincount(inverse, sa_lit, nb))
-    return _GEOMETRY[key]
+class Blocks(NamedTuple):
+    """A map geometry's lit pixels merged into ``b x b`` blocks (see :func:`cell_powers`)."""
+
+    lit: np.ndarray            #: ``(L,)`` indices of the lit pixels (solid angle > 0) in the flattened map
+    inverse: np.ndarray        #: ``(L,)`` the block of each lit pixel
+    count: int                 #: the number of blocks ``B``
+    lit_solid_angle: np.ndarray    #: ``(L,)`` float64 the lit pixels' solid angles (sr)
+    centre: np.ndarray         #: ``(B, 3)`` the blocks' solid-angle centroids (unit)
+    solid_angle: np.ndarray    #: ``(B,)`` the blocks' solid angles (sr)
+
+
+def _blocks(envmap, max_points) -> Blocks:
+    h, w = envmap.shape
+    sa = envmap.solid_angles
+    b = 1
+    while (h // b) * (w // b) > max_points and b < min(h, w):
+        b *= 2
+    wb = -(-w // b)
+    block = ((np.arange(h)[:, None] // b) * wb + np.arange(w)[None, :] // b).ravel()
+    lit = np.flatnonzero(sa.ravel() > 0)
+    _, inverse = np.unique(block[lit], return_inverse=True)
+    nb = int(inverse.max()) + 1
+    sa_lit = sa.ravel()[lit].astype(np.float64)
+    m = envmap.directions.reshape(-1, 3)[lit] * sa_lit[:, None]
+    centre = np.stack([np.bincount(inverse, m[:, c], nb) for c in range(3)], axis=1)
+    centre /= np.linalg.norm(centre, axis=1, keepdims=True)
+    return Blocks(lit, inverse, nb, sa_lit, np.ascontiguousarray(centre), np.bincount(inverse, sa_lit, nb))
+
+
+class BlockCache:
+    """The :class:`Blocks` of the last map geometry asked for (one at a time), for an object that asks every frame
+    (a light tracker owns one: the blocks of a video's frames are computed once)."""
+
+    __slots__ = ("_key", "_blocks")
+
+    def __init__(self):
+        self._key, self._blocks = None, None
+
+    def get(self, envmap, max_points: int) -> Blocks:
+        """The blocks of ``envmap``'s geometry (projection, shape, rotation) at ``max_points``."""
+        key = (envmap.projection, envmap.shape, envmap.rotation.tobytes(), int(max_points))
+        if self._key != key:
+            self._key, self._blocks = None, None         # one geometry at a time: the old one let go first
+            self._blocks, self._key = _blocks(envmap, max_points), key
+        return self._blocks
+
+
+def _geometry(envmap, max_points, cache: BlockCache | None) -> Blocks:
+    return _blocks(envmap, max_points) if cache is None else cache.get(envmap, max_points)
 
 
 @njit(cache=True)
@@ -116,25 +145,26 @@ def _pixels(envmap) -> np.ndarray:
     return np.ascontiguousarray(envmap.rgb).reshape(-1, 3)
 
 
-def block_moments(envmap, moment, max_points: int = 16384):
+def block_moments(envmap, moment, max_points: int = 16384, cache: BlockCache | None = None):
     """:func:`block_energies` and, per block, the sum over its lit pixels of ``moment (L, 3)`` (one row a lit
     pixel, e.g. its direction times its solid angle) times the pixel's luminance: ``centre, e_rgb, block_sa,
     first``, one compiled pass over the lit pixels (a video frame's cost)."""
     from ..colour import LUMINANCE
 
-    lit, inverse, nb, sa_lit, centre, block_sa = _geometry(envmap, max_points)
+    lit, inverse, nb, sa_lit, centre, block_sa = _geometry(envmap, max_points, cache)
     e_rgb, first = _block_moments(_pixels(envmap), lit, inverse, sa_lit, moment, np.asarray(LUMINANCE, np.float64),
                                   nb)
     return centre, e_rgb, block_sa, first
 
 
-def block_geometry(envmap, max_points: int = 16384):
-    """The block geometry of a map (cached per geometry): lit pixel indices, their block index, the block count,
-    the lit pixels' solid angles, the blocks' solid-angle centroids ``(B, 3)`` and solid angles ``(B,)``."""
-    return _geometry(envmap, max_points)
+def block_geometry(envmap, max_points: int = 16384, cache: BlockCache | None = None) -> Blocks:
+    """The block geometry of a map (:class:`Blocks`: lit pixel indices, their block index, the block count, the lit
+    pixels' solid angles, the blocks' solid-angle centroids ``(B, 3)`` and solid angles ``(B,)``), from ``cache``
+    where it holds this geometry's (else computed, and kept there)."""
+    return _geometry(envmap, max_points, cache)
 
 
-def cell_powers(envmap, directions, width: float = 2.0, max_points: int = 16384):
+def cell_powers(envmap, directions, width: float = 2.0, max_points: int = 16384, cache: BlockCache | None = None):
     """rgb ``(n, 3)`` and solid angle ``(n,)`` of each direction's soft Voronoi cell over the map.
 
     Parameters
@@ -146,8 +176,10 @@ def cell_powers(envmap, directions, width: float = 2.0, max_points: int = 16384)
         Degrees: the band about each bisector where a block is shared by its two nearest lights (0: hard cells).
     max_points : int
         The map's lit pixels are merged into ``b x b`` blocks (at their solid-angle centroids) so that at most
-        this many remain; the block geometry is cached per map geometry, so a video frame costs one pass over its
-        pixels and one over the blocks.
+        this many remain.
+    cache : BlockCache, optional
+        Keeps the block geometry while the map geometry stays (a caller with a cache of its own: a video frame
+        then costs one pass over its pixels and one over the blocks); None: computed for this call.
 
     Returns
     -------
@@ -156,7 +188,7 @@ def cell_powers(envmap, directions, width: float = 2.0, max_points: int = 16384)
     solid_angle : ndarray (n,)
         Each (soft) cell's solid angle.
     """
-    centre, e_rgb, block_sa = block_energies(envmap, max_points)
+    centre, e_rgb, block_sa = block_energies(envmap, max_points, cache)
     return soft_cell_powers(centre, e_rgb, block_sa, directions, width)
 
 
@@ -167,11 +199,11 @@ def scaled_to(rgb, total) -> np.ndarray:
     return rgb * np.where(got > 0, total / np.where(got > 0, got, 1.0), 0.0)
 
 
-def block_energies(envmap, max_points: int = 16384):
+def block_energies(envmap, max_points: int = 16384, cache: BlockCache | None = None):
     """The map's lit pixels merged into blocks (see :func:`cell_powers`): block directions ``(B, 3)`` (their
-    solid-angle centroids; cached per map geometry), energies ``integral L dw`` ``(B, 3)`` and solid angles
-    ``(B,)``."""
-    lit, inverse, nb, sa_lit, centre, block_sa = _geometry(envmap, max_points)
+    solid-angle centroids; kept in ``cache`` while the map geometry stays), energies ``integral L dw`` ``(B, 3)``
+    and solid angles ``(B,)``."""
+    lit, inverse, nb, sa_lit, centre, block_sa = _geometry(envmap, max_points, cache)
     return centre, _block_sums(_pixels(envmap), lit, inverse, sa_lit, nb), block_sa
 
 

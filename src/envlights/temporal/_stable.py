@@ -57,7 +57,7 @@ import numpy as np
 from ..errors import EnvlightsError
 from ..colour import LUMINANCE
 from ..lights import SPREAD_DEG, LightSet, accurate, fit_powers, fitting_normals, split_map, split_threshold
-from ._powers import block_energies, scaled_to, soft_cell_powers
+from ._powers import BlockCache, block_energies, scaled_to, soft_cell_powers
 
 #: Key lights of a stable stream by default (none: every light fixed; see the module doc for what keys cost).
 STABLE_KEYS = 0
@@ -113,6 +113,7 @@ class StableLights:
         self.reference = None
         self._keys = None
         self._cos = None                   # (key, max(0, normals . blocks)) for the fit's target, per geometry
+        self._blocks = BlockCache()        # the frames' pixel blocks, kept while the map geometry stays
 
     def _key_lights(self, envmap) -> np.ndarray:
         """Directions ``(keys, 3)`` of the key lights of this frame, warm-started from the last frame's."""
@@ -136,7 +137,7 @@ class StableLights:
         if self.reference is None:
             self.reference = accurate(envmap, self.n - self.keys).directions.copy()
         d = self.reference if not self.keys else np.concatenate([self._key_lights(envmap), self.reference])
-        centre, e_rgb, block_sa = block_energies(envmap)
+        centre, e_rgb, block_sa = block_energies(envmap, cache=self._blocks)
         rgb, sa = soft_cell_powers(centre, e_rgb, block_sa, d, width=self.width)
         if self.fit:                       # one luminance correction, each light keeping its cell's colour
             rgb = fit_powers(d, rgb, envmap.total_rgb, self._normals, self._irradiance(envmap, centre, e_rgb))

@@ -46,7 +46,7 @@ import numpy as np
 from ..colour import LUMINANCE
 from ..lights import LightSet, accurate, fit_powers, fitting_normals, map_irradiance, nearest
 from ..sphere import direction_to_latlong
-from ._powers import block_energies, block_geometry, block_moments
+from ._powers import BlockCache, block_energies, block_geometry, block_moments
 
 #: Share of the frame's energy that must have moved (balanced loss and gain) since the anchor to follow.
 MOVED = 0.005
@@ -100,8 +100,8 @@ class _Geometry:
     moment: np.ndarray | None
 
 
-def _geometry(envmap, normals, key: tuple) -> _Geometry:
-    blocks = block_geometry(envmap, POWER_POINTS)
+def _geometry(envmap, normals, key: tuple, cache: BlockCache) -> _Geometry:
+    blocks = block_geometry(envmap, POWER_POINTS, cache)
     lit, inverse, nb, _, centre, _ = blocks
     u, v = direction_to_latlong(centre)
     # at least MOTION_PIXELS pixels a coarse block: the moved share of camera noise alone is about
@@ -152,11 +152,12 @@ class SteadyLights:
         self._quiet = 0
         self._geometry = None
         self._cells = None
+        self._blocks = BlockCache()      # the frames' pixel blocks, kept while the map geometry stays
 
     def _geometry_of(self, envmap) -> _Geometry:
         key = (envmap.projection, envmap.shape, envmap.rotation.tobytes())
         if self._geometry is None or self._geometry.key != key:
-            self._geometry, self._cells = _geometry(envmap, self._normals, key), None
+            self._geometry, self._cells = _geometry(envmap, self._normals, key, self._blocks), None
         return self._geometry
 
     def _step(self, envmap):
@@ -207,9 +208,9 @@ class SteadyLights:
     def __call__(self, envmap) -> LightSet:
         g = self._geometry_of(envmap)
         if g.cosine is None:
-            _, e_rgb, _, first = block_moments(envmap, g.moment, POWER_POINTS)
+            _, e_rgb, _, first = block_moments(envmap, g.moment, POWER_POINTS, self._blocks)
         else:
-            (_, e_rgb, _), first = block_energies(envmap, POWER_POINTS), None
+            (_, e_rgb, _), first = block_energies(envmap, POWER_POINTS, self._blocks), None
         coarse = np.bincount(g.coarse, e_rgb @ LUMINANCE, g.n_coarse)
         powers = None
         if self.directions is None:

@@ -8,7 +8,7 @@ import numpy as np
 from ..colour import LUMINANCE
 from ..errors import EnvlightsError
 from ..lights import LightSet
-from ._powers import cell_powers, density_powers, scaled_to
+from ._powers import BlockCache, cell_powers, density_powers, scaled_to
 from ._table import DEFAULT_FILTER, make_filter
 from ._tracking import Tracker
 
@@ -107,6 +107,7 @@ class LightStream:
         self.power = power
         self._meta = deque()
         self._maps = deque()
+        self._blocks = BlockCache()        # power 'cells': the frames' pixel blocks, kept while the geometry stays
         self._count = 0
         self._last_time = None
 
@@ -153,7 +154,7 @@ class LightStream:
         norm = np.linalg.norm(d, axis=1, keepdims=True)
         d = np.where(norm > 0, d / np.where(norm > 0, norm, 1.0), np.array([0.0, 1.0, 0.0]))
         if self.power == "cells":                 # each light's Voronoi cell of its own frame: exact energy
-            rgb, sa = cell_powers(self._maps.popleft(), d)
+            rgb, sa = cell_powers(self._maps.popleft(), d, cache=self._blocks)
         elif self.power == "density":             # the cell's share of the flow's (blurred) density, the colour kept
             dirs, mass, cell_sa = self._maps.popleft()
             y, sa = density_powers(dirs, mass, cell_sa, d)
