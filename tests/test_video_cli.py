@@ -82,6 +82,111 @@ def test_interrupted_run_leaves_valid_lines(tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "p.mp4").exists() and not list(tmp_path.glob(".*tmp*"))
 
 
+class _Watched(FrameSource):
+    """A source that calls ``at(k)`` before it yields frame k (to look at the files while the command runs)."""
+
+    def __init__(self, inner, at):
+        self.inner, self.at, self.fps, self.name, self.length = inner, at, inner.fps, inner.name, None
+
+    def __iter__(self):
+        for k, f in enumerate(self.inner):
+            self.at(k)
+            yield f
+
+
+def test_the_output_is_written_beside_the_target_and_replaces_it_at_the_end(tmp_path, capsys, monkeypatch):
+    """An existing -o file keeps its bytes while the command runs: the lines so far are in a temporary file beside
+    it (complete lines, flushed one by one), which replaces the file when the command ends."""
+    from envlights.video import open_source as real_open
+
+    out = tmp_path / "lights.jsonl"
+    out.write_text("an earlier run's lines\n")
+    seen = []
+
+    def at(k):
+        assert out.read_text() == "an earlier run's lines\n"
+        temps = list(tmp_path.glob(".lights.jsonl.*.tmp.jsonl"))
+        assert len(temps) == (1 if k else 0)        # made at the first light set
+        if temps:
+            text = temps[0].read_text()
+            assert text.endswith("\n")
+            seen.append(text.count("\n"))
+
+    monkeypatch.setattr("envlights.video.open_source", lambda spec, **kw: _Watched(real_open(spec, **kw), at))
+    code, _, err = _run(["video", "synthetic:static?frames=6&width=32", "-n", 4, "--filter", "none", "-o", out],
+                        capsys)
+    assert code == 0, err
+    assert seen == [1, 2, 3, 4, 5]                  # each frame's line flushed before the next frame is read
+    assert [o["frame"] for o in _check_jsonl(out, 4)] == list(range(6))
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
+@pytest.mark.parametrize("when", ["first frame", "midway", "write fails"])
+def test_a_failed_run_keeps_the_complete_light_sets_or_leaves_the_target(tmp_path, capsys, monkeypatch, when):
+    """An error before the first light set leaves an existing -o file as it was; after some, the complete light
+    sets so far replace it (a write that fails midway through a line keeps the lines before it); no temporary
+    stays."""
+    import builtins
+    import errno
+
+    from envlights.video import open_source as real_open
+
+    out = tmp_path / "lights.jsonl"
+    out.write_text("an earlier run's lines\n")
+    stop = 0 if when == "first frame" else 3
+
+    def at(k):
+        if k == stop and when != "write fails":
+            raise EnvlightsError(f"frame {k}: unreadable")
+
+    monkeypatch.setattr("envlights.video.open_source", lambda spec, **kw: _Watched(real_open(spec, **kw), at))
+    if when == "write fails":                       # the disk fills up halfway through the fourth line
+        class Full:
+            def __init__(self, f):
+                self.f, self.name, self.lines = f, f.name, 0
+
+            def write(self, data):
+                self.lines += 1
+                if self.lines == 4:
+                    self.f.write(data[:len(data) // 2])
+                    self.f.flush()
+                    raise OSError(errno.ENOSPC, "No space left on device")
+                return self.f.write(data)
+
+            def __getattr__(self, name):
+                return getattr(self.f, name)
+
+        monkeypatch.setattr("envlights.cli.video.open", lambda *a, **kw: Full(builtins.open(*a, **kw)),
+                            raising=False)
+    code, _, err = _run(["video", "synthetic:static?frames=6&width=32", "-n", 4, "--filter", "none", "-o", out],
+                        capsys)
+    assert code == 2 and err.count("\n") == 1, err
+    if when == "first frame":
+        assert out.read_text() == "an earlier run's lines\n"
+    else:
+        assert ("No space left" in err) == (when == "write fails")
+        assert [o["frame"] for o in _check_jsonl(out, 4)] == [0, 1, 2]
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
+def test_the_output_is_never_one_of_the_inputs(tmp_path, capsys):
+    """-o naming the one frame the command reads, or a hard or symbolic link to it: refused before any work, the
+    frame's bytes unchanged."""
+    import os
+
+    frame = tmp_path / "one.exr"
+    _write_frames(tmp_path / "seq", n=1)[0].replace(frame)
+    before = frame.read_bytes()
+    os.link(frame, tmp_path / "hard.jsonl")
+    os.symlink(frame, tmp_path / "soft.jsonl")
+    for target in (frame, tmp_path / "hard.jsonl", tmp_path / "soft.jsonl"):
+        code, _, err = _run(["video", frame, "-n", 4, "-o", target], capsys)
+        assert code == 2 and err.count("\n") == 1, err
+        assert err.startswith(f"envlights: error: {target}: ") and "input" in err, err
+        assert frame.read_bytes() == before
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
 def test_video_without_frames_unknown_camera_and_bad_calibration_get_one_line_errors(tmp_path, capsys):
     import json
 

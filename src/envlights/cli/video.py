@@ -1,9 +1,12 @@
 """``envlights video SOURCE -n 72 -o lights.jsonl``: an HDR video to filtered light sets, one JSON line a frame.
 
-The lines are written as the frames arrive (each line flushed), so the file is valid JSON Lines after every line
-and, on an error or an interrupt, holds the light sets of the frames done (docs/formats.md: one light-set object
-a line, ``"frame"`` the frame number, the same number of lights in every line, light k the same light in every
-line). ``--preview out.mp4`` writes a video of the frames with their lights drawn over them.
+The lines go through the one output path (:func:`envlights.io.atomic_path`): written as the frames arrive, each
+flushed, to a unique temporary file beside the output, which replaces the output when the command ends; the
+output is never half-written and is not touched before then. On an error or an interrupt after some frames the
+complete light sets so far are put in place (every line whole: docs/formats.md, one light-set object a line,
+``"frame"`` the frame number, the same number of lights in every line, light k the same light in every line);
+before the first light set nothing is. ``--preview out.mp4`` writes a video of the frames with their lights drawn
+over them.
 """
 from __future__ import annotations
 
@@ -101,13 +104,21 @@ def _source(args):
 
 
 class _Lines:
-    """The JSON Lines output: opened at the first light set (a run that fails before leaves no file), one line
-    written and flushed a light set, every line the same number of lights."""
+    """The JSON Lines output through the one output path: checked at once (:class:`envlights.io.OutputPlan`: a
+    regular file or a new name, never one of ``inputs``); a unique temporary file beside it made at the first light
+    set, one line written and flushed a light set, every line the same number of lights; :meth:`close` puts the
+    complete lines in place over the output (none written: the output is not touched)."""
 
-    def __init__(self, path):
+    def __init__(self, path, inputs=()):
         from pathlib import Path
 
+        from ..io import OutputPlan
+
         self.path, self.file, self.count, self.n = Path(path), None, 0, None
+        # not entered as the active plan: --preview writes through a plan of its own meanwhile, and the lines are
+        # kept on an error or interrupt where the preview is not
+        self._plan = OutputPlan([path], inputs)
+        self._end = 0                                     # bytes of the complete lines written
 
     def write(self, lights) -> None:
         import json
@@ -117,19 +128,39 @@ class _Lines:
         elif len(lights) != self.n:
             raise EnvlightsError(f"frame {lights.frame}: {len(lights)} lights, expected {self.n} as every frame")
         lights.extra.update(getattr(self, "extra", {}))
-        if self.file is None:
-            try:
-                self.file = open(self.path, "w")
-            except OSError as exc:
-                raise EnvlightsError(f"{self.path}: cannot write the file ({exc.strerror or exc})") from None
-        self.file.write(json.dumps(lights.to_dict()) + "\n")
-        self.file.flush()
+        data = (json.dumps(lights.to_dict()) + "\n").encode("utf-8")
+        try:
+            if self.file is None:
+                self.file = open(self._plan.temporary(self.path), "wb")
+            self.file.write(data)
+            self.file.flush()
+        except OSError as exc:
+            raise EnvlightsError(f"{self.path}: cannot write the file ({exc.strerror or exc})") from None
+        self._end += len(data)
         self.count += 1
 
     def close(self) -> None:
-        if self.file is not None:
-            self.file.close()
+        """Put the complete lines written in place over the output (fsync, atomic replace, signals held); with
+        none, remove the temporary and leave the output as it was."""
+        import os
+
+        plan, self._plan = self._plan, None
+        if plan is None:
+            return
+        keep = self.count > 0
+        try:
+            if self.file is not None:
+                self.file.close()
+                if keep:
+                    os.truncate(self.file.name, self._end)    # a line cut by a failed write is not kept
+        except OSError:
+            keep = False                                  # the lines cannot be trusted: keep none
+        finally:
             self.file = None
+        if keep:
+            plan.commit()
+        else:
+            plan.abort()
 
 
 def cmd_video(args) -> int:
@@ -145,7 +176,7 @@ def cmd_video(args) -> int:
     if args.rig is not None:
         args.source = args.rig
     inputs = source_files(args.source) + [getattr(args, "calibration", None)]
-    check_writable(args.output, inputs)
+    lines = _Lines(args.output, inputs)                 # checked now, written from the first light set
     check_writable(args.preview, inputs)
     check_exports(args)
     if args.preview is not None:
@@ -159,7 +190,6 @@ def cmd_video(args) -> int:
     options = _method_options(args)
     stream_kw = {} if args.method is None else {"method": args.method}
     stream = LightStream(args.n, filter=args.filter, **stream_kw, **options)
-    lines = _Lines(args.output)
     lines.extra = radiance_unit(args)
     preview = None
     pending = {}                                          # frame number -> map, for the preview (delay frames)
@@ -188,9 +218,11 @@ def cmd_video(args) -> int:
         finally:
             if bar is not None:
                 bar.close()
-            lines.close()
-            if preview is not None:
-                preview.close(ok=ok and preview.frames > 0)
+            try:
+                lines.close()                             # the complete light sets, also after an error
+            finally:
+                if preview is not None:
+                    preview.close(ok=ok and preview.frames > 0)
     seconds = time.perf_counter() - t0
     if lines.count == 0:
         raise EnvlightsError(f"{args.source}: no frames to make lights from")
