@@ -162,3 +162,42 @@ def test_follower_refuses_a_fifo_or_a_folder_without_blocking(tmp_path):
         JsonlFollower(fifo).poll()
     with pytest.raises(EnvlightsError, match="is a directory"):
         JsonlFollower(tmp_path).poll()
+
+
+@pytest.mark.parametrize("earlier", [False, True])
+def test_follower_follows_envlights_video_while_it_writes_and_after_the_replace(tmp_path, capsys, monkeypatch,
+                                                                               earlier):
+    """envlights video writes its lines to a temporary beside the output and replaces the output at the end: the
+    follower, polled before each frame is read, has every line written so far (from the temporary), and goes on
+    under the output's name after the replace without an error or a repeated set. With an earlier run's file at
+    the output's name (older), the run's temporary is the newer file and is the one followed."""
+    from envlights.cli import main
+    from envlights.render.gl import JsonlFollower
+    from envlights.video import FrameSource, open_source as real_open
+
+    path = tmp_path / "lights.jsonl"
+    if earlier:
+        path.write_text(_line(0)[0] * 3)
+        os.utime(path, (1.0e9, 1.0e9))          # an earlier run's lines, written long before
+    follower = JsonlFollower(path)
+    got = []
+
+    class Watched(FrameSource):
+        def __init__(self, inner):
+            self.inner, self.fps, self.name, self.length = inner, inner.fps, inner.name, None
+
+        def __iter__(self):
+            for k, f in enumerate(self.inner):
+                if k:                              # the sets of frames 0 .. k-1 are written and flushed
+                    got.extend(follower.poll())
+                    assert [ls.frame for ls in got] == list(range(k))
+                yield f
+
+    monkeypatch.setattr("envlights.video.open_source", lambda spec, **kw: Watched(real_open(spec, **kw)))
+    code = main(["video", "synthetic:static?frames=5&width=32", "-n", "4", "--filter", "none", "-o", str(path),
+                 "--progress", "off"])
+    assert code == 0, capsys.readouterr().err
+    got.extend(follower.poll())                   # the last line, now under the output's name
+    assert [ls.frame for ls in got] == list(range(5))
+    assert follower.poll() == [] and follower.line == 5
+    assert len(path.read_text().splitlines()) == 5

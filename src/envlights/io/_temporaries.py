@@ -23,25 +23,32 @@ def _temp_affixes(target: str, given: str) -> tuple[str, str]:
     return f".{base[:24]}.", f".tmp{ext}"
 
 
-def remove_stale_temporaries(path) -> int:
-    """Remove the temporaries that writers of ``path`` killed midway (SIGKILL, a lost worker) left beside it, by the
-    names :func:`._files.atomic_path` gives them (``.NAME.XXXXXXXX.tmp.EXT``); returns how many. Only for a caller that
-    knows no writer of ``path`` is still running."""
+def temporaries_of(path) -> list[str]:
+    """The temporaries beside ``path`` by the names :func:`._files.atomic_path` gives them
+    (``.NAME.XXXXXXXX.tmp.EXT``): a writer's file not yet put in place, or one a killed writer left; paths, in
+    name order."""
     path = os.fspath(path)
     prefix, suffix = _temp_affixes(path, path)
     folder = os.path.dirname(path) or "."
     try:
         names = os.listdir(folder)
     except OSError:
-        return 0
+        return []
+    return [os.path.join(folder, name) for name in sorted(names)
+            if name.startswith(prefix) and name.endswith(suffix) and len(name) > len(prefix) + len(suffix)]
+
+
+def remove_stale_temporaries(path) -> int:
+    """Remove the temporaries that writers of ``path`` killed midway (SIGKILL, a lost worker) left beside it
+    (:func:`temporaries_of`); returns how many. Only for a caller that knows no writer of ``path`` is still
+    running."""
     removed = 0
-    for name in names:
-        if name.startswith(prefix) and name.endswith(suffix) and len(name) > len(prefix) + len(suffix):
-            try:
-                os.unlink(os.path.join(folder, name))
-                removed += 1
-            except OSError:
-                pass
+    for name in temporaries_of(path):
+        try:
+            os.unlink(name)
+            removed += 1
+        except OSError:
+            pass
     return removed
 
 

@@ -13,17 +13,20 @@ from collections import deque
 from pathlib import Path
 
 from ...errors import EnvlightsError
-from ...io import stat_regular
+from ...io import stat_regular, temporaries_of
 from ._lightfiles import light_set_of
 
 
 class JsonlFollower:
     """The light sets appended to a JSON Lines file (one light set of CONVENTIONS.md a line), as they arrive.
 
-    ``envlights video SOURCE -o lights.jsonl`` writes and flushes one line a frame; each :meth:`poll` returns the
-    sets of the lines completed since the last one. A last line without its newline is not read until the
-    newline comes (a line being written). A file that does not exist yet is waited for (``envlights video``
-    creates it at its first light set).
+    ``envlights video SOURCE -o lights.jsonl`` writes and flushes one line a frame, to a temporary file beside
+    the output (``.lights.jsonl.XXXXXXXX.tmp.jsonl``, :func:`envlights.io.temporaries_of`) that replaces the
+    output when the run ends; each :meth:`poll` returns the sets of the lines completed since the last one. The
+    file followed is the newest of the output and its temporaries when following starts: while a run writes, its
+    temporary, and after the replace the same file under the output's name (followed on without a break). A last
+    line without its newline is not read until the newline comes (a line being written). A file that does not
+    exist yet is waited for (``envlights video`` creates its temporary at its first light set).
 
     Parameters
     ----------
@@ -49,13 +52,39 @@ class JsonlFollower:
         self._from_end = bool(from_end)
         self._started = False
         self._tail = None           # (position, bytes) of the end of the last line read: rewritten -> replaced
+        self._file = self.path      # the file followed: the output, or the temporary a writer fills
 
-    def _stat(self):
-        return stat_regular(self.path, "a JSON Lines file", missing_ok=True)     # a FIFO would block the window
+    def _stat(self, path=None):
+        path = self.path if path is None else path
+        return stat_regular(path, "a JSON Lines file", missing_ok=True)     # a FIFO would block the window
+
+    def _current(self):
+        """The file to follow now and its stat (None: no file): the output where it is the file followed (or
+        nothing is followed yet and it is the newest), else the writer's temporary that is."""
+        st = self._stat()
+        if st is not None and (st.st_dev, st.st_ino) == self._inode:
+            return self.path, st
+        temps = []
+        for name in temporaries_of(self.path):
+            try:
+                t = self._stat(name)
+            except EnvlightsError:
+                continue
+            if t is not None:
+                temps.append((Path(name), t))
+        if self._inode is not None:
+            for name, t in temps:
+                if (t.st_dev, t.st_ino) == self._inode:
+                    return name, t
+            return self.path, st            # the followed file is gone: removed, or another one took its name
+        candidates = ([(self.path, st)] if st is not None else []) + temps
+        if not candidates:
+            return self.path, None
+        return max(candidates, key=lambda c: c[1].st_mtime_ns)
 
     def poll(self) -> list:
         """The light sets of the lines completed since the last call (``[]`` when none, or no file yet)."""
-        st = self._stat()
+        self._file, st = self._current()
         if st is None:
             if self._inode is not None:
                 raise EnvlightsError(f"{self.path}: the file was removed while it was followed")
@@ -67,14 +96,21 @@ class JsonlFollower:
                 self.offset = st.st_size
         elif inode != self._inode or st.st_size < self.offset + len(self._partial):
             raise EnvlightsError(f"{self.path}: the file was truncated or replaced while it was followed")
-        if self._tail is not None and not self._same_tail():
+        same = True if self._tail is None else self._same_tail()
+        if same is None:                    # the writer's temporary was just put in place: read on next time
+            return []
+        if not same:
             raise EnvlightsError(f"{self.path}: the file was truncated or replaced while it was followed")
         if st.st_size <= self.offset + len(self._partial):
             return []
         try:
-            with open(self.path, "rb") as f:
+            with open(self._file, "rb") as f:
                 f.seek(self.offset + len(self._partial))
                 data = f.read(st.st_size - self.offset - len(self._partial))
+        except FileNotFoundError as exc:
+            if self._file != self.path:     # put in place meanwhile: under the output's name next time
+                return []
+            raise EnvlightsError(f"{self.path}: cannot read the file ({exc.strerror or exc})") from None
         except OSError as exc:
             raise EnvlightsError(f"{self.path}: cannot read the file ({exc.strerror or exc})") from None
         data = self._partial + data
@@ -97,12 +133,16 @@ class JsonlFollower:
         self.sets += len(out)
         return out
 
-    def _same_tail(self) -> bool:
+    def _same_tail(self) -> bool | None:
+        """Whether the end of the last line read is still there (None: the temporary followed was just put in
+        place, so it cannot be told now)."""
         pos, end = self._tail
         try:
-            with open(self.path, "rb") as f:
+            with open(self._file, "rb") as f:
                 f.seek(pos)
                 return f.read(len(end)) == end
+        except FileNotFoundError:
+            return None if self._file != self.path else False
         except OSError:
             return False
 
