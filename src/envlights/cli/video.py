@@ -1,6 +1,6 @@
 """``envlights video SOURCE -n 72 -o lights.jsonl``: an HDR video to filtered light sets, one JSON line a frame.
 
-The lines go through the one output path (:func:`envlights.io.atomic_path`): written as the frames arrive, each
+The lines go through the one output path (:class:`envlights.io.OutputPlan`): written as the frames arrive, each
 flushed, to a unique temporary file beside the output, which replaces the output when the command ends; the
 output is never half-written and is not touched before then. On an error or an interrupt after some frames the
 complete light sets so far are put in place (every line whole: docs/formats.md, one light-set object a line,
