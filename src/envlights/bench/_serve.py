@@ -242,16 +242,20 @@ def _many_pages(browser, source, n, weak, size, pages, frames, shadow_size, log)
     _, _, scene = _scene(*size, shadow_size, n)
     out = {"size": f"{size[0]}x{size[1]}", "pages": pages}
     with BackgroundServer(open_source(source), FrameLights(n, weak), scene) as server:
-        rss0 = _rss_mib()
         paused = _paused_client(server.port)
         one = _stream_page(browser, server.url, frames)
         out["stream_fps_1"] = _stream_while(server, one, frames)
+        # the paused client's cost: the server's growth from here (warm: its first frames made, the paused client
+        # connected) to the end of the 8-page step; a client whose frames queued would add a frame message
+        # (150 KB at 72 + 5000 lights) for every frame the stream makes meanwhile
+        rss0, published0 = _rss_mib(), server.hub.published
         others = [_stream_page(browser, server.url, frames) for _ in range(pages - 1)]
         out["stream_fps_n"] = _stream_while(server, one, frames)
         per_page = [_page_stats(p, 2) for p in [one, *others]]
         out["page_fps_n"] = [p["fps"] for p in per_page]
         out["in_order"] = all(p["in_order"] for p in per_page)
         out["paused_rss_growth_mib"] = _rss_mib() - rss0
+        out["paused_frames"] = server.hub.published - published0
         for p in others:
             p.close()
         # the server's own cost of more pages, without their drawing on these same cores: the other pages as
@@ -263,7 +267,7 @@ def _many_pages(browser, source, n, weak, size, pages, frames, shadow_size, log)
         paused.close()
     log(f"  {pages} pages at {out['size']}: stream {out['stream_fps_n']:.1f} fps (one page: {out['stream_fps_1']:.1f}); "
         f"page fps {', '.join(f'{v:.1f}' for v in out['page_fps_n'])}; memory growth with a paused client "
-        f"{out['paused_rss_growth_mib']:.1f} MiB; one page + {pages - 1} clients answering at once: stream "
+        f"{out['paused_rss_growth_mib']:.1f} MiB over {out['paused_frames']} frames; one page + {pages - 1} clients answering at once: stream "
         f"{out['stream_fps_clients']:.1f} fps ({out['client_frames']} frames taken)")
     return out
 
@@ -372,7 +376,8 @@ def format_serve(result: dict, load: str) -> str:
     m = result["many"]
     lines += ["", f"{m['pages']} pages at {m['size']}: stream {m['stream_fps_n']:.1f} fps (one page {m['stream_fps_1']:.1f}), "
                   f"page fps {', '.join(f'{v:.1f}' for v in m['page_fps_n'])}; paused client: memory +"
-                  f"{m['paused_rss_growth_mib']:.1f} MiB; 1 page + {m['pages'] - 1} clients answering every frame "
+                  f"{m['paused_rss_growth_mib']:.1f} MiB over {m.get('paused_frames', 0)} frames; 1 page + {m['pages'] - 1} "
+                  f"clients answering every frame "
                   f"at once (the server's own cost): stream {m['stream_fps_clients']:.1f} fps"]
     if result.get("first"):
         f = result["first"]
