@@ -43,8 +43,9 @@ def clamp_invalid(rgb: np.ndarray, name: str = "image", copy: bool = True) -> np
     ``copy=False`` clamps a float32 array in place (a reader's own array). The work goes a band of rows at a time,
     so a large image needs no full-size temporaries beyond the one copy."""
     with np.errstate(all="ignore"):                             # huge finite values overflow the sum: no warning
-        if rgb.min(initial=0.0) >= 0 and np.isfinite(rgb.sum(dtype=np.float64)):   # the usual case: two passes
-            return rgb                                          # (a NaN or inf pixel makes the sum non-finite)
+        # the usual case: two vectorised passes (min and max propagate a NaN; +inf is the only bad value > 0)
+        if rgb.min(initial=0.0) >= 0 and rgb.max(initial=0.0) < np.inf:
+            return rgb
     own = not copy and rgb.dtype == np.float32 and rgb.flags.writeable and rgb.flags.c_contiguous
     out = rgb if own else np.array(rgb, dtype=np.float32, order="C")
     count = n_nonfinite = 0

@@ -16,6 +16,7 @@ fitted to a flat-field frame by :func:`fit_vignetting`) divides its pixels befor
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from ..colour import LUMINANCE
 from ..errors import EnvlightsError
@@ -109,9 +110,9 @@ class LensBalance:
         """The back lens's gain against the front one in this frame (EV), from the overlap; None if unknown."""
         if self._pairs is None:
             return None
-        flat = np.asarray(rgb, dtype=np.float32).reshape(-1, 3)
+        flat = np.ascontiguousarray(rgb, dtype=np.float32).reshape(-1, 3)
         lum = LUMINANCE.astype(np.float32)
-        front, back = (np.einsum("kn,kn->n", flat[idx] @ lum, wts) for idx, wts in self._pairs)
+        front, back = (_table_luminance(flat, idx, wts, lum) for idx, wts in self._pairs)
         floor = 1e-6 * max(float(np.median(front)), float(np.median(back)), 1e-30)
         ok = (front > floor) & (back > floor)
         if np.count_nonzero(ok) < 16:
@@ -143,6 +144,20 @@ class LensBalance:
             else:
                 out[self._back_mask] *= g
         return out
+
+
+@njit(cache=True)
+def _table_luminance(flat, idx, wts, lum):
+    """``sum_k wts[k, n] Y(flat[idx[k, n]])`` for every column ``n`` of a :func:`bilinear_table` (float32): the
+    luminance of a frame read bilinearly at the table's points, one pass over the four gathers."""
+    out = np.zeros(idx.shape[1], np.float32)
+    for n in range(idx.shape[1]):
+        s = np.float32(0.0)
+        for k in range(4):
+            p = idx[k, n]
+            s += wts[k, n] * (lum[0] * flat[p, 0] + lum[1] * flat[p, 1] + lum[2] * flat[p, 2])
+        out[n] = s
+    return out
 
 
 def bilinear_table(x, y, height: int, width: int):

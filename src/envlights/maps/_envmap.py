@@ -21,7 +21,7 @@ from ._reduce import block_factor, reduce_blocks, reduce_latlong, working_height
 from ._resample import latlong_cell, splat_matrix
 
 #: What depends on a map's size, projection and rotation only (shared by :meth:`EnvMap.with_rgb`).
-_GEOMETRY = ("solid_angles", "directions", "_subsample_cache", "_lloyd_cache")
+_GEOMETRY = ("solid_angles", "_solid_angles32", "directions", "_subsample_cache", "_lloyd_cache", "_latlong_cache")
 
 
 class EnvMap:
@@ -119,7 +119,7 @@ class EnvMap:
         if self.shape[0] * self.shape[1] <= self.WORKING_PIXELS:
             self.solid_angles  # noqa: B018 -- computed for the cache
             self.directions  # noqa: B018 -- likewise: every frame made from this one shares them
-        for key in ("_subsample_cache", "_lloyd_cache"):      # one dict that every derived frame fills
+        for key in ("_subsample_cache", "_lloyd_cache", "_latlong_cache"):   # one dict every derived frame fills
             self.__dict__.setdefault(key, {})
         for key in _GEOMETRY + ("source_shape",):
             if key in self.__dict__:
@@ -227,8 +227,12 @@ class EnvMap:
             return rows.reshape(w, 3).sum(axis=0, dtype=np.float64)
         if self.working is not self:
             return self.working.total_rgb
-        sa = self.solid_angles.astype(np.float32).reshape(1, -1)
-        return (sa @ self.rgb.reshape(-1, 3)).astype(np.float64).ravel()
+        return (self._solid_angles32 @ self.rgb.reshape(-1, 3)).astype(np.float64).ravel()
+
+    @cached_property
+    def _solid_angles32(self) -> np.ndarray:
+        """:attr:`solid_angles` as one float32 row ``(1, H W)`` for :attr:`total_rgb` (shared by every frame)."""
+        return self.solid_angles.astype(np.float32).reshape(1, -1)
 
     @property
     def total_luminance(self) -> float:
@@ -268,14 +272,19 @@ class EnvMap:
             width = int(round(2.0 * np.pi * np.sqrt(np.count_nonzero(self.solid_angles) / covered)))
             width = max(16, width + width % 2)
         height = width // 2
-        mat = splat_matrix(self, lambda d: latlong_cell(d, height, width), height * width, k=4)
+        cache = self.__dict__.setdefault("_latlong_cache", {})     # shared by every frame of this geometry
+        if width not in cache:
+            mat = splat_matrix(self, lambda d: latlong_cell(d, height, width), height * width, k=4)
+            empty = np.flatnonzero(mat.getnnz(axis=1) == 0)
+            y, x = np.divmod(empty, width)
+            cache.clear()                                           # one width at a time: bounded memory
+            cache[width] = (mat, empty, latlong_to_direction((x + 0.5) / width, (y + 0.5) / height))
+        mat, empty, empty_dirs = cache[width]
         energy = mat @ self.rgb.reshape(-1, 3).astype(np.float64)
         sa = LatLong().pixel_solid_angles(height, width).ravel()
         rgb = energy / sa[:, None]
-        empty = np.asarray(mat.getnnz(axis=1) == 0)
-        if empty.any():
-            y, x = np.divmod(np.flatnonzero(empty), width)
-            rgb[empty] = self.lookup(latlong_to_direction((x + 0.5) / width, (y + 0.5) / height))
+        if len(empty):
+            rgb[empty] = self.lookup(empty_dirs)
         return EnvMap(rgb.reshape(height, width, 3), LatLong(), None, name=self.name)
 
     def __repr__(self):

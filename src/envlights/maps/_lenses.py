@@ -165,12 +165,13 @@ class Lens:
     def theta_of_rho(self, rho) -> np.ndarray:
         """Angle from the axis of normalised radii ``rho`` (clamped to ``fov / 2``): table, then Newton steps."""
         rho = np.asarray(rho, dtype=np.float64)
+        if self.model == "equidistant":                  # theta = rho: the table's own law, clamped
+            return np.minimum(rho, self.half)
         table_rho, table_t = self._table
         t = np.interp(rho, table_rho, table_t)
-        if self.model != "equidistant":
-            for _ in range(2):
-                r, dr = rho_of_theta(t, self.model, self.coefficients)
-                t = np.clip(t - (r - np.minimum(rho, self.rho_max)) / dr, 0.0, self.half)
+        for _ in range(2):
+            r, dr = rho_of_theta(t, self.model, self.coefficients)
+            t = np.clip(t - (r - np.minimum(rho, self.rho_max)) / dr, 0.0, self.half)
         return t
 
     # ------------------------------------------------------------------------------------------ pixels <-> rays

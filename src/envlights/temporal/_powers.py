@@ -111,6 +111,24 @@ def _block_moments(rgb, lit, inverse, weight, moment, coef, nb):
     return out, first
 
 
+@njit(cache=True)
+def clamped_cosine_sums(normals, first):
+    """``sum_b max(0, normals[j] . first[b])`` for every normal ``j`` ``(m, 3)`` over the rows ``(B, 3)``: the
+    irradiance of point lights (or of pixel blocks' first moments) on each normal, without the ``(m, B)`` matrix
+    of cosines (float64)."""
+    fx, fy, fz = first[:, 0].copy(), first[:, 1].copy(), first[:, 2].copy()
+    out = np.zeros(normals.shape[0])
+    for j in range(normals.shape[0]):
+        a, b, c = normals[j, 0], normals[j, 1], normals[j, 2]
+        s = 0.0
+        for k in range(fx.shape[0]):
+            v = a * fx[k] + b * fy[k] + c * fz[k]
+            if v > 0.0:
+                s += v
+        out[j] = s
+    return out
+
+
 def _pixels(envmap) -> np.ndarray:
     """The map's pixels as a C-contiguous ``(H W, 3)`` array (a view where the map's rgb already is one)."""
     return np.ascontiguousarray(envmap.rgb).reshape(-1, 3)

@@ -46,7 +46,7 @@ import numpy as np
 from ..colour import LUMINANCE
 from ..lights import LightSet, accurate, fit_powers, fitting_normals, map_irradiance, nearest
 from ..sphere import direction_to_latlong
-from ._powers import block_energies, block_geometry, block_moments
+from ._powers import block_energies, block_geometry, block_moments, clamped_cosine_sums
 
 #: Share of the frame's energy that must have moved (balanced loss and gain) since the anchor to follow.
 MOVED = 0.005
@@ -199,7 +199,7 @@ class SteadyLights:
             norm = np.linalg.norm(first, axis=1, keepdims=True)
             at = np.where(norm > 0, first / np.where(norm > 0, norm, 1.0), centre)
             cells = nearest(at, self.directions)
-            target = np.maximum(self._normals @ first.T, 0.0).sum(axis=1)
+            target = clamped_cosine_sums(self._normals, first)
         cell = np.stack([np.bincount(cells, e_rgb[:, c], self.n) for c in range(3)], axis=1)
         sa = np.bincount(cells, block_sa, self.n)
         return fit_powers(self.directions, cell, envmap.total_rgb, self._normals, target), sa
