@@ -67,58 +67,68 @@ def _error(lights, normals, truth):
     return relative_rms(luminance(lights.irradiance(normals)), luminance(truth))
 
 
-def irradiance_rows(paths, counts=(64, 256), normals=500, progress=print) -> list[dict]:
+def irradiance_rows(paths, counts=(64, 256), normals=500, draws=3, progress=print) -> list[dict]:
     """Dual fish-eye vs lat-long and single fish-eye vs upper half, per map and light count.
 
     Errors are relative RMS of the irradiance luminance on ``normals`` Fibonacci normals. ``camera``: the camera's
     lights against the exact irradiance of the (noise-free) lat-long the frame was made from; ``latlong``: the
     lat-long's own lights against it; ``ratio`` the issue's floor as written. A camera's error has two parts:
     what the frame itself holds (``frame``: the frame's exact irradiance, no lights, against the truth -- its 1 %
-    noise a pixel, which on a small sun's few pixels moves its energy by more than 256 lights' own error, and the
-    synthetic frame's making: a sun a few pixels wide looked up bilinearly at one point a pixel, 0.24 % of
-    sunrise's irradiance without noise; no light set can take out what the pixels do not hold), and what the
-    camera path adds (``own``: the lights against the frame's exact irradiance; ``path_ratio`` = own / latlong). ``noisy``: the lat-long's lights when
-    its pixels get the same 1 % noise (one draw, as the frame's).
+    noise a pixel, which on a small sun's few pixels moves its energy by about as much as 256 lights' own error;
+    ``frame_clean`` the same without noise: the frame's making, a sun's peak splatted exactly), and what the
+    camera path adds (``own``: the lights against the frame's exact irradiance; ``path_ratio`` = own / latlong).
+    With noise every figure is the RMS over ``draws`` noise draws (one draw's sun energy is chance: city's dual
+    frame of draw 1 is 2.4 x the RMS of others); ``noisy``: the lat-long's lights when its pixels get the same
+    1 % noise (RMS over the same number of draws); ``clean``: the noise-free frame's lights against the truth
+    (``clean_ratio`` the floor without noise).
     """
     from ..video import camera_noise
 
     nrm = fibonacci_sphere(normals)
-    rows, dual_geometry, fish_geometry = [], None, None
+    rms = lambda v: float(np.sqrt(np.mean(np.square(v))))  # noqa: E731
+    rows, geometry = [], {}
+
+    def frame_of(src, rgb, cam):
+        env = geometry[cam].with_rgb(rgb) if cam in geometry else EnvMap(rgb, src.projection)
+        geometry.setdefault(cam, env)
+        return env.with_rgb(LensBalance(src.projection, *rgb.shape[:2])(rgb)) if cam == "dual" else env
+
     for path in paths:
-        src = _source(path, "dual-fisheye", 1920)
-        rgb = src.render(0, np.random.default_rng(1))
-        dual_geometry = dual_geometry.with_rgb(rgb) if dual_geometry is not None else EnvMap(rgb, src.projection)
-        frame = dual_geometry.with_rgb(LensBalance(src.projection, *rgb.shape[:2])(rgb))
-        ll = src.source_map()
-        truth = exact_irradiance(ll, nrm)
-        ll_noisy = ll.with_rgb(camera_noise(ll.rgb, np.random.default_rng(7), 0.01))
-        fsrc = _source(path, "fisheye", 960, 960)
-        frgb = fsrc.render(0, np.random.default_rng(2))
-        fish_geometry = fish_geometry.with_rgb(frgb) if fish_geometry is not None else EnvMap(frgb, fsrc.projection)
-        up = fsrc.source_map()
+        srcs = {"dual": _source(path, "dual-fisheye", 1920), "fish": _source(path, "fisheye", 960, 960)}
+        ll = srcs["dual"].source_map()
+        up = srcs["fish"].source_map()
         upper = up.rgb.copy()
         upper[up.shape[0] // 2:] = 0.0
-        upper_map = EnvMap(upper, name="upper")
-        up_truth = exact_irradiance(upper_map, nrm)
-        upper_noisy = upper_map.with_rgb(camera_noise(upper, np.random.default_rng(8), 0.01))
-        own = {"dual": exact_irradiance(frame, nrm), "fish": exact_irradiance(fish_geometry, nrm)}
-        frames = {"dual": _rel(own["dual"], truth), "fish": _rel(own["fish"], up_truth)}
+        bases = {"dual": ll, "fish": EnvMap(upper, name="upper")}
+        truth = {k: exact_irradiance(m, nrm) for k, m in bases.items()}
+        clean = {k: frame_of(srcs[k], srcs[k].render(0, None), k) for k in srcs}
+        noisy = {k: [frame_of(srcs[k], srcs[k].render(0, np.random.default_rng(1 + 2 * i + (k == "fish"))), k)
+                     for i in range(draws)] for k in srcs}
+        base_noisy = {k: [m.with_rgb(camera_noise(m.rgb, np.random.default_rng(7 + 2 * i + (k == "fish")), 0.01))
+                          for i in range(draws)] for k, m in bases.items()}
+        own_e = {k: [exact_irradiance(f, nrm) for f in v] for k, v in noisy.items()}
+        frame_e = {k: rms([_rel(e, truth[k]) for e in own_e[k]]) for k in srcs}
+        clean_e = {k: exact_irradiance(f, nrm) for k, f in clean.items()}
         for n in counts:
-            lights = {"dual": generate_lights(frame, n), "fish": generate_lights(fish_geometry, n)}
-            e = {"ll": _error(generate_lights(ll, n), nrm, truth),
-                 "ll_noisy": _error(generate_lights(ll_noisy, n), nrm, truth),
-                 "dual": _error(lights["dual"], nrm, truth), "dual_own": _error(lights["dual"], nrm, own["dual"]),
-                 "up": _error(generate_lights(upper_map, n), nrm, up_truth),
-                 "up_noisy": _error(generate_lights(upper_noisy, n), nrm, up_truth),
-                 "fish": _error(lights["fish"], nrm, up_truth), "fish_own": _error(lights["fish"], nrm, own["fish"])}
-            for what, cam, base in (("dual fish-eye 1920x960 vs lat-long", "dual", "ll"),
-                                    ("fish-eye 960x960 vs upper half", "fish", "up")):
-                a, b = e[cam], e[base]
+            for cam, what in (("dual", "dual fish-eye 1920x960 vs lat-long"),
+                              ("fish", "fish-eye 960x960 vs upper half")):
+                base = _error(generate_lights(bases[cam], n), nrm, truth[cam])
+                lights = [generate_lights(f, n) for f in noisy[cam]]
+                a = rms([_error(li, nrm, truth[cam]) for li in lights])
+                own = rms([_error(li, nrm, e) for li, e in zip(lights, own_e[cam])])
+                c_lights = generate_lights(clean[cam], n)
+                c = _error(c_lights, nrm, truth[cam])
+                c_own = _error(c_lights, nrm, clean_e[cam])
+                nz = rms([_error(generate_lights(m, n), nrm, truth[cam]) for m in base_noisy[cam]])
                 rows.append(dict(map=Path(path).stem, tuned=Path(path).name in TUNED, what=what, n=n, camera=a,
-                                 latlong=b, ratio=a / b, ok=a / b <= RATIO_FLOOR, own=e[cam + "_own"],
-                                 path_ratio=e[cam + "_own"] / b, path_ok=e[cam + "_own"] / b <= RATIO_FLOOR,
-                                 frame=frames[cam], noisy=e[base + "_noisy"]))
-            progress(f"  {Path(path).stem} n={n}: " + ", ".join(f"{k} {v:.5f}" for k, v in e.items()))
+                                 latlong=base, ratio=a / base, ok=a / base <= RATIO_FLOOR, own=own,
+                                 path_ratio=own / base, path_ok=own / base <= RATIO_FLOOR, frame=frame_e[cam],
+                                 frame_clean=_rel(clean_e[cam], truth[cam]), clean=c, clean_ratio=c / base,
+                                 clean_path_ratio=c_own / base, noisy=nz, draws=draws))
+                r = rows[-1]
+                progress(f"  {r['map']} {cam} n={n}: camera {a:.5f} lat-long {base:.5f} own {own:.5f} frame "
+                         f"{r['frame']:.5f} clean {c:.5f} (own {c_own:.5f}) frame clean {r['frame_clean']:.6f} "
+                         f"noisy lat-long {nz:.5f}")
     return rows
 
 
@@ -296,12 +306,14 @@ def cameras_bench(folder=None, quick: bool = False, progress=print, parts=PARTS,
 def format_cameras(res) -> str:
     ok = lambda v: "PASS" if v else "FAIL"  # noqa: E731
     lines = ["| map | tuned on | comparison | n | camera E | lat-long E | ratio (<= 1.1) | | camera vs its own "
-             "frame | path ratio (<= 1.1) | | frame's own E (no lights) | lat-long E, same noise |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "frame | path ratio (<= 1.1) | | frame's own E (no lights) | noise-free frame: own E | noise-free: "
+             "camera E (ratio) | noise-free: path ratio | lat-long E, same noise |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res.get("irradiance", []):
         lines.append(f"| {r['map']} | {'yes' if r['tuned'] else 'no'} | {r['what']} | {r['n']} | {r['camera']:.5f} | "
                      f"{r['latlong']:.5f} | {r['ratio']:.3f} | {ok(r['ok'])} | {r['own']:.5f} | "
-                     f"{r['path_ratio']:.3f} | {ok(r['path_ok'])} | {r['frame']:.5f} | {r['noisy']:.5f} |")
+                     f"{r['path_ratio']:.3f} | {ok(r['path_ok'])} | {r['frame']:.5f} | {r['frame_clean']:.6f} | "
+                     f"{r['clean']:.5f} ({r['clean_ratio']:.3f}) | {r['clean_path_ratio']:.3f} | {r['noisy']:.5f} |")
     lines += ["", "| floor | measured | |", "|---|---|---|"]
     s = res.get("seam")
     if s:

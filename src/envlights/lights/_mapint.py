@@ -15,9 +15,10 @@ along every row of ``L``, ``L cos(phi)`` and ``L sin(phi)`` then give each row's
   centre) contributing its exact first moment ``L_p n . integral_p w dw``; only the kink at the horizon is
   approximated (a pixel is in or out by its centre), measured at 3e-6 to 4e-6 relative RMS against
   :func:`envlights.metrics.exact_irradiance` on the 1024 x 512 maps of ../shared/data/hdri (4e-4 at 128 x 64: the
-  error grows with the pixels' size). Other projections
-  use the point rule over the pixel blocks of :func:`~envlights.lights.lloyd_points` (3e-5 to 8e-5 relative
-  RMS at 32768 blocks, measured the same way on lat-long maps).
+  error grows with the pixels' size). Other projections use the pixel point rule (each pixel's centre
+  direction), whole blocks of pixels above or below a horizon by their first moments
+  (:mod:`envlights.lights._mapint_blocks`): 3e-6 relative RMS on a 1920 x 960 dual fish-eye frame, where the
+  point rule over the blocks at their luminance centroids (before) erred by 1.7e-4.
 
 Both loops over (axis or normal) x row are compiled with numba: they are what the angular cuts and the light
 fitting spend their time on.
@@ -29,7 +30,6 @@ import math
 import numpy as np
 from numba import njit
 
-from ._voronoi import lloyd_points
 
 #: Directions per chunk of the brute-force cap sums (projections other than unrotated lat-long).
 _CHUNK = 1 << 16
@@ -284,13 +284,10 @@ def map_irradiance(envmap, normals, lum: bool = False) -> np.ndarray:
     """
     envmap = envmap.working
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
-    if not envmap.is_latlong:                       # point rule over blocks of pixels
-        pts, e_y, _, e_rgb, _ = lloyd_points(envmap)
-        e = e_y[:, None] if lum else e_rgb
-        out = np.zeros((len(normals), e.shape[1]))
-        for s in range(0, len(pts), _CHUNK // 4):
-            cos = normals.astype(np.float32) @ pts[s:s + _CHUNK // 4].T
-            out += np.maximum(cos, 0.0) @ e[s:s + _CHUNK // 4].astype(np.float32)
+    if not envmap.is_latlong:                       # the pixel point rule, a block of pixels at a time
+        from ._mapint_blocks import block_point_rule
+
+        out = block_point_rule(envmap, normals, lum)
         return out[:, 0] if lum else out
     h, w = envmap.shape
     nimg = normals @ envmap.rotation

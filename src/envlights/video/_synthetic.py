@@ -2,8 +2,10 @@
 
 Every scene is the (downsampled) map seen through a time-dependent rotation, plus optional small bright lights,
 plus camera noise and exposure jitter, rendered into the output projection (lat-long or a 180-degree fish-eye per
-../shared/CONVENTIONS.md) by bilinear lookup of each output pixel's direction. Frames are made one at a time when
-iterated, so memory stays constant over any number of frames, and iterating twice gives the same frames.
+../shared/CONVENTIONS.md) by bilinear lookup of each output pixel's direction; a fish-eye frame gets the map's
+bright peaks (a small sun) splatted exactly instead (:mod:`._synthetic_splat`: each pixel the mean radiance over
+its footprint). Frames are made one at a time when iterated, so memory stays constant over any number of frames,
+and iterating twice gives the same frames.
 
 Scenes
 ------
@@ -37,6 +39,7 @@ from ..maps import EnvMap, make_projection, shipped_maps
 from ..sphere import direction_to_latlong, normalize, rotation_matrix
 from ._source import Frame, FrameSource
 from ._synthetic_lens import LensResponse, camera_pose, dual_lenses, seen_directions, take_lens_options
+from ._synthetic_splat import PEAK, PeakSplat
 
 #: The scenes of :class:`SyntheticSource`.
 SCENES = ("static", "turn", "moving-light", "lamp", "crossfade")
@@ -153,6 +156,11 @@ class SyntheticSource(FrameSource):
         moves over pixels that do not follow the lat-long grid. Default 1.1 for fish-eye frames and lat-long
         frames turning about x or z (their total luminance then varies by about 0.1 % over a turn, against
         2.5 % unfiltered), 0 otherwise (a turn about +y of a lat-long frame is an exact shift of its columns).
+    peak : float, optional
+        Fish-eye frames: the map's luminance above ``peak`` times its 99th percentile (default
+        :data:`~envlights.video._synthetic_splat.PEAK`) is splatted into the frame's pixels, each pixel showing
+        the mean radiance over its footprint, so a small sun keeps its energy (:mod:`._synthetic_splat`); 0 looks
+        every pixel up bilinearly.
     """
 
     def __init__(self, scene: str = "turn", *, frames: int = 240, fps: float = 22.0, noise: float | None = None,
@@ -160,7 +168,7 @@ class SyntheticSource(FrameSource):
                  map=None, map2=None, width: int | None = None, height: int | None = None,
                  projection: str = "latlong", power: float = 1.0, light_size: float = 3.0, period: int = 24,
                  hold: int = 24, fade: int = 48, supersample: int = 1, blur: float | None = None,
-                 **projection_options):
+                 peak: float | None = None, **projection_options):
         label = f"synthetic:{scene}"
         if scene not in SCENES:
             raise EnvlightsError(f"{label}: unknown synthetic scene (expected one of {', '.join(SCENES)})")
@@ -224,18 +232,23 @@ class SyntheticSource(FrameSource):
             pixel_deg = self.projection.fov / 2.0 / self.projection.geometry(h, w)[2]
         sigma = float(blur) * pixel_deg / k / (360.0 / base_width)       # in source pixels
 
-        self._maps = [_pad(_prefilter(_load_latlong(map or _shipped("city.exr"), base_width, label), sigma))]
+        self._full = [_prefilter(_load_latlong(map or _shipped("city.exr"), base_width, label), sigma)]
         if scene == "crossfade":
-            self._maps.append(_pad(_prefilter(_load_latlong(map2 or _shipped("forest.exr"), base_width, label),
-                                              sigma)))
-        hb, wb = self._maps[0].shape[0] - 2, self._maps[0].shape[1] - 2
+            self._full.append(_prefilter(_load_latlong(map2 or _shipped("forest.exr"), base_width, label), sigma))
+        hb, wb = self._full[0].shape[:2]
         self._base_size = (hb, wb)
-        base = EnvMap(self._maps[0][1:-1, 1:-1], name=label)
+        base = EnvMap(self._full[0], name=label)
         self.map_luminance = base.total_luminance           # the map's integral of luminance over the sphere (sr)
+        self.camera_rotation, self.start = camera_pose(label, lens_taken)     # a rig's camera: turned, late
+        if peak is not None and not peak >= 0:
+            raise EnvlightsError(f"{label}: peak must be >= 0, got {peak}")
+        # a fish-eye frame: the maps' bright peaks splatted exactly, the rest looked up (a small sun's energy kept)
+        self._splats = [PeakSplat(m, self.projection, h, w, self.camera_rotation, PEAK if peak is None else peak)
+                        if projection != "latlong" else None for m in self._full]
+        self._maps = [_pad(m if sp is None else sp.clipped) for m, sp in zip(self._full, self._splats)]
 
         y, x = np.meshgrid((np.arange(h * k) + 0.5) / k, (np.arange(w * k) + 0.5) / k, indexing="ij")
         d, inside = seen_directions(self.projection, x, y, h, w, k)
-        self.camera_rotation, self.start = camera_pose(label, lens_taken)     # a rig's camera: turned, late
         d = d @ self.camera_rotation.T
         self._dirs = d.reshape(-1, 3).astype(np.float32)
         self._cols = [np.ascontiguousarray(self._dirs[:, i]) for i in range(3)]
@@ -248,7 +261,7 @@ class SyntheticSource(FrameSource):
     # ------------------------------------------------------------------------------------------ the scene
     def source_map(self, k: int = 0) -> EnvMap:
         """The (pre-filtered) lat-long map the frames are rendered from (``k = 1``: crossfade's second map)."""
-        return EnvMap(self._maps[k][1:-1, 1:-1], name=self.name)
+        return EnvMap(self._full[k], name=self.name)
 
     def rotation(self, t: int) -> np.ndarray:
         """World rotation of the map at frame ``t`` (the ``turn`` scene; identity otherwise)."""
@@ -310,16 +323,24 @@ class SyntheticSource(FrameSource):
             rgb = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)      # the mean of each k x k block
         return rgb
 
+    def _with_peaks(self, rgb: np.ndarray, k: int, rotation=None) -> np.ndarray:
+        """``rgb`` plus map ``k``'s splatted peaks (turned by ``rotation``), where it has any."""
+        splat = self._splats[k]
+        peaks = None if splat is None else splat.image(rotation)
+        return rgb if peaks is None else rgb + peaks
+
     def _background(self, t: int) -> np.ndarray:
         if self.scene == "turn":
             a = self.step * t
+            rot = self.rotation(t)
             if self.axis == "y":                            # a turn about +y only shifts u: R^T d has phi + a
                 u = self._u0 + np.float32(a / 360.0 % 1.0)
                 u -= u >= 1
-                return self._finish(self._lookup(self._maps[0], u, self._v0))
-            return self._finish(self._lookup(self._maps[0], *self._turned_uv(self.rotation(t))))
+                return self._with_peaks(self._finish(self._lookup(self._maps[0], u, self._v0)), 0, rot)
+            return self._with_peaks(self._finish(self._lookup(self._maps[0], *self._turned_uv(rot))), 0, rot)
         if self._template is None:                          # a still background: rendered once
-            self._template = [self._finish(self._lookup(m, self._u0, self._v0)) for m in self._maps]
+            self._template = [self._with_peaks(self._finish(self._lookup(m, self._u0, self._v0)), i)
+                              for i, m in enumerate(self._maps)]
         if self.scene == "crossfade":
             w = np.float32(self.fade_weight(t))
             return (np.float32(1.0) - w) * self._template[0] + w * self._template[1]
