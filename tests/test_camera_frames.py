@@ -43,7 +43,7 @@ def _pixel_angle(src) -> float:
 
 @pytest.mark.parametrize("projection", ["dual-fisheye", "fisheye"])
 @pytest.mark.parametrize("cols", [280, 360])                     # 360: the sun in the dual fish-eye's overlap ring
-@pytest.mark.parametrize("scene", ["static", "turn"])
+@pytest.mark.parametrize("scene", ["static", "turn", "camera turned"])
 def test_a_splatted_tiny_sun_keeps_its_energy_and_irradiance(tmp_path, projection, cols, scene):
     """With the whole sun above the split level (``peak=1``: the sky is the 99th percentile), the frame minus
     the sky's frame holds exactly the sun's energy (float rounding), and its irradiance on any normal is the
@@ -52,9 +52,11 @@ def test_a_splatted_tiny_sun_keeps_its_energy_and_irradiance(tmp_path, projectio
     path = _sun_map(tmp_path / "sun.exr", cols)
     sky = _sun_map(tmp_path / "sky.exr", cols, level=1.0)
     opts = dict(peak=1.0, degrees_per_frame=7.3)
+    if scene == "camera turned":                                 # a rig's camera: its frames carry the turn
+        scene, opts["camera_rotate"] = "static", "30,20,10"
     src, base = _frames(path, projection, scene, **opts), _frames(sky, projection, scene, **opts)
     t = 3 if scene == "turn" else 0
-    frame = EnvMap(src.render(t), src.projection)
+    frame = EnvMap(src.render(t), src.projection, src.camera_rotation)
     d = frame.rgb - base.render(t)
     assert np.all(d >= -1e-6 * SUN)                              # the sky's frame is under the sun's everywhere
     diff = frame.with_rgb(np.maximum(d, 0.0))
@@ -62,8 +64,9 @@ def test_a_splatted_tiny_sun_keeps_its_energy_and_irradiance(tmp_path, projectio
     sun = truth.with_rgb(np.maximum(truth.rgb - 1.0, 0.0))
     if scene == "turn":
         sun = sun.rotated(src.rotation(t))
-    if projection == "fisheye":                                  # the upward fish-eye sees the upper half
-        assert sun.directions[70, cols, 1] > 0
+    if projection == "fisheye":                                  # the fish-eye sees the sun
+        assert (frame.directions.reshape(-1, 3) @ sun.directions[70, cols] > np.cos(0.01))[
+            frame.solid_angles.ravel() > 0].any()
     s = float(luminance(sun.total_rgb))
     assert abs(float(luminance(diff.total_rgb)) / s - 1.0) < 1e-5
     nrm = fibonacci_sphere(200)
