@@ -181,3 +181,19 @@ def test_map_irradiance_of_a_camera_frame_is_the_pixel_point_rule(projection):
     cos = np.maximum(normals @ frame.directions.reshape(-1, 3).T, 0.0)
     assert np.allclose(map_irradiance(frame, normals, lum=True), cos @ y, rtol=1e-10, atol=0)
     assert np.allclose(map_irradiance(frame, normals), cos @ e, rtol=1e-10, atol=0)
+
+
+def test_a_frames_one_pass_luminance_and_total_are_the_exact_sums():
+    """A dual fish-eye frame's luminance and ``total_rgb`` from the one compiled pass: the luminance as the
+    matrix product gives it, the total the float64 sum ``sum_p L_p omega_p`` to float32 solid-angle rounding."""
+    from envlights.maps import DualFisheye
+
+    rng = np.random.default_rng(8)
+    rgb = rng.gamma(2.0, 1.0, (120, 240, 3)).astype(np.float32)
+    rgb[30, 40] = 1e5
+    frame = EnvMap(rgb, DualFisheye())
+    assert np.allclose(frame.luminance, rgb @ LUMINANCE.astype(np.float32), rtol=1e-6, atol=0)
+    exact = frame.solid_angles.ravel() @ rgb.reshape(-1, 3).astype(np.float64)
+    assert np.allclose(frame.total_rgb, exact, rtol=1e-6, atol=0)           # float32 solid angles: 6e-8
+    again = frame.with_rgb(rgb.copy())                                     # a new frame: total first
+    assert np.array_equal(again.total_rgb, frame.total_rgb) and np.array_equal(again.luminance, frame.luminance)

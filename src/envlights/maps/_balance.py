@@ -134,6 +134,15 @@ class LensBalance:
     def __call__(self, rgb: np.ndarray) -> np.ndarray:
         """The frame ``rgb`` ``(H, W, 3)`` with vignetting divided out and the back lens scaled (a new array)."""
         rgb = np.asarray(rgb, dtype=np.float32)
+        if self._vignetting is None and self.match and self._back_box is not None:
+            # the gain measured on the frame itself, then one pass: the back lens's box scaled, the rest copied
+            g = np.float32(2.0 ** self.update(self.measure(rgb)))
+            r, c = self._back_box
+            out = np.empty_like(rgb)
+            np.multiply(rgb[r, c], g, out=out[r, c])
+            out[:r.start], out[r.stop:] = rgb[:r.start], rgb[r.stop:]
+            out[r, :c.start], out[r, c.stop:] = rgb[r, :c.start], rgb[r, c.stop:]
+            return out
         out = rgb * self._vignetting[..., None] if self._vignetting is not None else rgb.copy()
         if not self.match:
             return out

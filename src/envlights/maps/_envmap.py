@@ -11,6 +11,7 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from ..colour import LUMINANCE, luminance
 from ..errors import EnvlightsError
@@ -19,6 +20,22 @@ from ..sphere import latlong_pixel_solid_angle, latlong_to_direction, rotation_m
 from ._projections import LatLong, make_projection, pixel_solid_angles, subsamples
 from ._reduce import block_factor, reduce_blocks, reduce_latlong, working_height
 from ._resample import latlong_cell, splat_matrix
+
+@njit(cache=True)
+def _luminance_total(rgb, sa, coef):
+    """Every pixel's luminance (float32) and the map's ``sum_p L_p omega_p`` (float64), one pass over ``(N, 3)``."""
+    lum = np.empty(rgb.shape[0], np.float32)
+    total = np.zeros(3)
+    for p in range(rgb.shape[0]):
+        r, g, b = rgb[p, 0], rgb[p, 1], rgb[p, 2]
+        lum[p] = coef[0] * r + coef[1] * g + coef[2] * b
+        w = sa[p]
+        if w != 0:
+            total[0] += w * r
+            total[1] += w * g
+            total[2] += w * b
+    return lum, total
+
 
 #: What depends on a map's size, projection and rotation only (shared by :meth:`EnvMap.with_rgb`).
 _GEOMETRY = ("solid_angles", "_solid_angles32", "directions", "_subsample_cache", "_lloyd_cache", "_latlong_cache")
@@ -212,14 +229,31 @@ class EnvMap:
     @cached_property
     def luminance(self) -> np.ndarray:
         """Rec. 709 luminance of every pixel, ``(H, W)`` (float32, as the pixels)."""
+        if self._one_pass:
+            self._luminance_and_total()
+            return self.__dict__["luminance"]
         return self.rgb @ LUMINANCE.astype(np.float32)
+
+    @property
+    def _one_pass(self) -> bool:
+        """Whether luminance and total come from one compiled pass over the pixels (a video frame's size, not
+        lat-long: its total needs no pixel's solid angle)."""
+        return (not self.is_latlong and self.rgb.ndim == 3 and self.rgb.dtype == np.float32
+                and self.rgb.flags.c_contiguous and self.shape[0] * self.shape[1] <= self.WORKING_PIXELS)
+
+    def _luminance_and_total(self) -> None:
+        lum, total = _luminance_total(self.rgb.reshape(-1, 3), self._solid_angles32.ravel(),
+                                      LUMINANCE.astype(np.float32))
+        self.__dict__.setdefault("luminance", lum.reshape(self.shape))
+        self.__dict__.setdefault("total_rgb", total)
 
     @cached_property
     def total_rgb(self) -> np.ndarray:
         """The map's integral of radiance over the sphere, ``integral L dw`` (pixel units x sr), ``(3,)``.
 
-        Summed in float32 by BLAS (relative rounding ~1e-7), which keeps a new video frame cheap. A lat-long map
-        needs no geometry for it (one solid angle a row); a large fish-eye or probe image takes its working map's.
+        A lat-long map needs no geometry for it (one solid angle a row, summed in float32 by BLAS: relative rounding
+        ~1e-7); a fish-eye or probe frame is summed in float64 in the same compiled pass that makes its
+        :attr:`luminance` (a video frame's cost); a large one takes its working map's.
         """
         h, w = self.shape
         if self.is_latlong:          # one solid angle per row: a matrix-vector product over rows
@@ -227,6 +261,9 @@ class EnvMap:
             return rows.reshape(w, 3).sum(axis=0, dtype=np.float64)
         if self.working is not self:
             return self.working.total_rgb
+        if self._one_pass:
+            self._luminance_and_total()
+            return self.__dict__["total_rgb"]
         return (self._solid_angles32 @ self.rgb.reshape(-1, 3)).astype(np.float64).ravel()
 
     @cached_property

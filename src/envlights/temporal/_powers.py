@@ -111,7 +111,7 @@ def _block_moments(rgb, lit, inverse, weight, moment, coef, nb):
     return out, first
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def clamped_cosine_sums(normals, first):
     """``sum_b max(0, normals[j] . first[b])`` for every normal ``j`` ``(m, 3)`` over the rows ``(B, 3)``: the
     irradiance of point lights (or of pixel blocks' first moments) on each normal, without the ``(m, B)`` matrix
@@ -121,10 +121,8 @@ def clamped_cosine_sums(normals, first):
     for j in range(normals.shape[0]):
         a, b, c = normals[j, 0], normals[j, 1], normals[j, 2]
         s = 0.0
-        for k in range(fx.shape[0]):
-            v = a * fx[k] + b * fy[k] + c * fz[k]
-            if v > 0.0:
-                s += v
+        for k in range(fx.shape[0]):                   # branch-free: vectorised
+            s += max(a * fx[k] + b * fy[k] + c * fz[k], 0.0)
         out[j] = s
     return out
 
