@@ -182,7 +182,8 @@ def test_the_output_is_never_one_of_the_inputs(tmp_path, capsys):
     for target in (frame, tmp_path / "hard.jsonl", tmp_path / "soft.jsonl"):
         code, _, err = _run(["video", frame, "-n", 4, "-o", target], capsys)
         assert code == 2 and err.count("\n") == 1, err
-        assert err.startswith(f"envlights: error: {target}: ") and "input" in err, err
+        # the path as the command names it (a long one is shortened in the middle, its file name kept)
+        assert err.startswith("envlights: error: ") and f"{target.name}: " in err and "input" in err, err
         assert frame.read_bytes() == before
     assert not list(tmp_path.glob(".*tmp*"))
 
