@@ -68,7 +68,7 @@ def _point_rule(normals, values, dirs, ptr, centre, sin_r):
 def _geometry(envmap, max_blocks: int):
     """Lit pixels in block order, the block pointers, each block's centre and ``sin`` of its radius (cached with
     the map's Lloyd geometry: shared by every frame of the geometry). The blocks are ``b x b`` pixels, ``b`` the
-    least power of 2 that leaves at most ``max_blocks``."""
+    power of 2 nearest the cheapest size for the map (below), at least the least that leaves ``max_blocks``."""
     cache = envmap.__dict__.setdefault("_lloyd_cache", {})
     key = ("point-rule", int(max_blocks))
     if key not in cache:
@@ -76,6 +76,10 @@ def _geometry(envmap, max_blocks: int):
         bs = 1
         while (h // bs) * (w // bs) > max_blocks and bs < min(h, w):
             bs *= 2
+        # the cost a normal is ~ N / b^2 whole blocks + ~ pi sqrt(N) b pixels of the blocks its horizon cuts, least
+        # at b = (2 sqrt(N) / pi)^(1/3) (4 for 320 x 240, 8 for 1920 x 960); the result is the pixel rule either way
+        best = 2 ** int(round(np.log2(max((2.0 * np.sqrt(h * w) / np.pi) ** (1.0 / 3.0), 1.0))))
+        bs = max(bs, min(best, min(h, w)))
         wb = -(-w // bs)
         nb = -(-h // bs) * wb
         block = ((np.arange(h)[:, None] // bs) * wb + np.arange(w)[None, :] // bs).ravel()
