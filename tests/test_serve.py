@@ -310,14 +310,17 @@ def test_bench_serve_result_is_json():
 
 def test_back_faces_culled_only_on_closed_outward_meshes():
     """The page culls the back faces of a mesh only when it bounds a volume wound outward (scene.bin's
-    ``closed``): the demo spheres (their UV seams welded) are; turned inside out, opened by one face, or the
-    ground plane, they are not."""
+    ``closed``, and ``shadow_closed`` for the shadow proxy): the demo spheres (their UV seams welded) and their
+    proxies are; turned inside out, opened by one face, or the ground plane, they are not."""
     from envlights.serve._scene import is_closed_outward, read_scene_header
 
     objects, *_, scene = demo_scene()
-    flags = {o["name"]: o["closed"] for o in read_scene_header(scene)["objects"]}
+    header = {o["name"]: o for o in read_scene_header(scene)["objects"]}
+    flags = {name: o["closed"] for name, o in header.items()}
     sphere = next(o for o in objects if o.name == "sphere0")
     assert flags["sphere0"] and not flags["ground"]
+    assert header["sphere0"]["shadow_closed"] and "shadow_closed" not in header["ground"]   # its decimated proxy
+    assert is_closed_outward(*sphere.shadow_mesh())
     assert is_closed_outward(sphere.vertices, sphere.faces)
     assert not is_closed_outward(sphere.vertices, sphere.faces[:, ::-1])
     assert not is_closed_outward(sphere.vertices, sphere.faces[1:])

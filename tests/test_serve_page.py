@@ -175,6 +175,67 @@ def test_moved_lights_maps_redrawn_as_a_fresh_page_draws_them():
     assert np.max(np.abs(y_after - y_fresh)) <= 1e-5 * np.max(y_fresh)
 
 
+def test_kept_g_buffer_shows_what_a_fresh_page_shows_and_a_moved_camera_redraws_it():
+    """The G-buffer is drawn again only when the camera moved: a page that drew light set A and then B with the same
+    camera (its G-buffer kept) shows what a fresh page drawing B shows, and after the camera turns (orbit) what a
+    fresh page with that camera shows -- to float rounding, over the objects and the ground's deficit alike."""
+    rng = np.random.default_rng(4)
+    sets = []
+    for _ in range(2):
+        d = rng.normal(size=(10, 3))
+        d[:, 1] = np.abs(d[:, 1]) + 0.3
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        rgb = rng.uniform(0.2, 1.0, size=(10, 3))
+        sets.append({"directions": d.ravel().tolist(), "rgb": rgb.ravel().tolist(), "strong": [1.0] * 10})
+    turn = """() => { const p = window.envlights.page, o = p.origin, t = p.target, c = Math.cos(0.5), s = Math.sin(0.5);
+        const x = o[0] - t[0], z = o[2] - t[2];
+        window.envlights.setCamera([t[0] + c * x + s * z, o[1] + 0.3, t[2] - s * x + c * z], t, p.hfov); }"""
+    draw = "(s) => window.envlights.drawSet(s).gbuf"
+    with background_server("synthetic:static?frames=1&width=32", n=10) as server, chromium() as browser:
+        pages = [open_page(browser, server.url + "?nows=1") for _ in range(3)]
+        kept = [pages[0].evaluate(draw, sets[0]), pages[0].evaluate(draw, sets[1])]
+        same_camera = [read_linear(pages[0]), pages[1].evaluate(draw, sets[1]), read_linear(pages[1])]
+        pages[0].evaluate(turn)
+        pages[2].evaluate(turn)
+        turned = [pages[0].evaluate(draw, sets[1]), read_linear(pages[0]), pages[2].evaluate(draw, sets[1]),
+                  read_linear(pages[2])]
+        errors = pages[0].errors + pages[1].errors + pages[2].errors
+    assert errors == [] and kept == [True, False] and same_camera[1] and turned[0] and turned[2]
+    for after, fresh in ((same_camera[0], same_camera[2]), (turned[1], turned[3])):
+        drawn = fresh[..., :3].max(axis=-1) > 0
+        assert drawn.sum() > 100
+        assert np.array_equal(after[..., 3] > 0, fresh[..., 3] > 0)          # the same object pixels
+        assert np.max(np.abs(after[..., :3] - fresh[..., :3])) <= 1e-5 * np.max(fresh[..., :3])
+    assert not np.allclose(same_camera[2], turned[3])                      # the turn moved the picture
+
+
+def test_shadow_maps_of_front_faces_only_shade_as_the_double_sided_maps():
+    """The shadow maps of closed casters keep only their faces towards the light (scene.bin's ``shadow_closed``):
+    lights low and high, the spheres shadowing each other and the ground, give the picture of the page that draws
+    every face into the maps (``?cull=0``), over the objects and the ground's deficit."""
+    rng = np.random.default_rng(8)
+    n = 24
+    elev = np.radians(np.r_[rng.uniform(5, 15, 8), rng.uniform(20, 85, n - 8)])
+    az = rng.uniform(0, 2 * np.pi, n)
+    d = np.stack([np.cos(elev) * np.sin(az), np.sin(elev), -np.cos(elev) * np.cos(az)], axis=1)
+    rgb = rng.uniform(0.3, 1.0, (n, 3))
+    light_set = {"directions": d.ravel().tolist(), "rgb": rgb.ravel().tolist(), "strong": [1.0] * n}
+    with background_server("synthetic:static?frames=1&width=32", n=n, width=320, height=240) as server, \
+            chromium() as browser:
+        pages = [open_page(browser, server.url + "?nows=1" + q) for q in ("", "&cull=0")]
+        culled = [p.evaluate("(s) => { window.envlights.drawSet(s); return window.envlights.page.shadows.culled; }",
+                             light_set) for p in pages]
+        front, both = (read_linear(p) for p in pages)
+        errors = pages[0].errors + pages[1].errors
+    assert errors == [] and culled == [True, False]
+    objects = both[..., 3] > 0
+    shadowed = ~objects & (both[..., :3].max(axis=-1) > 0.02)              # the ground's deficit where a shadow falls
+    assert objects.sum() > 1000 and shadowed.sum() > 1000
+    y_front, y_both = luminance(front[..., :3]), luminance(both[..., :3])
+    for where in (objects, shadowed):
+        assert np.sqrt(np.mean((y_front - y_both)[where] ** 2)) <= 1e-4 * np.sqrt(np.mean(y_both[where] ** 2))
+
+
 def test_negligible_shadows_left_out_change_the_ground_by_at_most_one_plate_step():
     """The ground's pass leaves out the lights whose shadows together darken the ground by at most 1/255 (ground.js
     NEGLIGIBLE): against the page that draws every light's shadows, the catcher's deficit differs by at most that,

@@ -24,7 +24,8 @@ import numpy as np
 #: The page's variants timed: (name, query); the first is the page as served.
 VARIANTS = (("as served", ""), ("every map redrawn", "&redraw=all"), ("ground by the light loop", "&ground=loop"),
             ("weak lights as table", "&weak=table"), ("light loop unrolled", "&unroll=1"),
-            ("back faces drawn", "&cull=0"), ("every light's ground shadows", "&skip=0"))
+            ("back faces drawn", "&cull=0"), ("every light's ground shadows", "&skip=0"),
+            ("G-buffer redrawn every frame", "&gbuf=always"))
 #: Passes of the page's profile (milliseconds each, ended by a read-back).
 PASSES = ("lights", "objects", "ground", "output")
 #: The first frame's floor of issue 18 (seconds from the command to the page's first drawn frame).

@@ -4,7 +4,8 @@ Layout: ``uint32`` length of a JSON header (padded with spaces to a multiple of 
 arrays the header lists, each at its byte ``offset`` (little-endian float32 or uint32). Per object: ``vertices``
 and ``normals`` ``(v, 3)`` float32, ``faces`` ``(f, 3)`` uint32, and for a shadow caster its shadow mesh (the
 decimated proxy where there is one, as the native renderer draws into its maps) ``shadow_vertices`` and
-``shadow_faces``. The header also carries the camera (CONVENTIONS.md: horizontal field of view), the sphere the
+``shadow_faces`` (``shadow_closed``: whether that mesh is closed and wound outward, when the page draws only
+its faces towards the light into the maps: the same depths, half the triangles). The header also carries the camera (CONVENTIONS.md: horizontal field of view), the sphere the
 shadow maps are fitted to (:func:`envlights.render.gl.scene_bounds`, computed by the caller), the shadow-map
 size, whether the scene has a ground plane (lights below the horizon are then dropped, as the native renderer
 does; the page makes it a shadow catcher over the plate), and ``n_strong`` where the server knows its ``-n`` (the
@@ -31,7 +32,8 @@ def is_closed_outward(vertices, faces) -> bool:
     """True when the mesh bounds a volume with its faces wound outward: after welding vertices that coincide (to
     1e-6 of the mesh's extent: a UV sphere's seam), every directed edge appears once and its reverse once (closed,
     consistently wound, manifold), and the signed volume ``sum v0 . (v1 x v2) / 6`` is positive. Only the front
-    faces of such a mesh can be seen from outside it, so the page culls its back faces."""
+    faces of such a mesh can be seen from outside it, so the page culls its back faces (in the G-buffer, and in
+    the shadow maps, whose depth is the nearest surface to the light: a front face of a closed mesh)."""
     v = np.asarray(vertices, np.float64).reshape(-1, 3)
     f = np.asarray(faces, np.int64).reshape(-1, 3)
     if len(f) < 4 or len(v) < 4:
@@ -85,6 +87,7 @@ def scene_payload(objects, camera: dict, bounds, shadow_size: int = 256, extra: 
         if item["casts"]:
             sv, sf = o.shadow_mesh()
             item["shadow_vertices"], item["shadow_faces"] = add(sv, "<f4"), add(sf, "<u4")
+            item["shadow_closed"] = is_closed_outward(sv, sf)
         items.append(item)
     centre, radius = bounds
     header = {"objects": items, "camera": camera, "bounds": {"centre": [float(c) for c in centre],

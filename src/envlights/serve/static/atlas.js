@@ -25,7 +25,7 @@ export function lightBasis(d) {
 export class ShadowAtlas {
     // renderer: the page's THREE.WebGLRenderer; casters: the scene's objects that cast (their shadow proxies);
     // bounds: the scene's sphere {centre, radius}; tile: texels per map side; nmax: lights room is made for
-    constructor(renderer, casters, bounds, tile, nmax, redrawAll = false) {
+    constructor(renderer, casters, bounds, tile, nmax, redrawAll = false, cull = true) {
         this.renderer = renderer;
         this.bounds = bounds;
         this.tile = tile;
@@ -40,8 +40,13 @@ export class ShadowAtlas {
         this.n = 0;                          // strong lights of the last update
         this.drawn = 0;                      // maps drawn by the last update
         const uniforms = {rows: {value: this.rowsTexture}, grid: {value: new THREE.Vector2(1, 1)}};
+        // the depth a map keeps is the nearest surface to the light: of a closed, outward-wound mesh a face towards
+        // the light (front-facing in the light's view: (u, v, d) is right-handed), so such casters are drawn with
+        // their back faces culled -- the same map, half the triangles (a software rasteriser's cost is per triangle)
+        this.culled = cull && casters.length > 0 && casters.every((o) => o.shadow_closed);
         this.shadowMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: SHADOW_VS,
-            fragmentShader: NO_COLOUR_FS, uniforms, side: THREE.DoubleSide, colorWrite: false});
+            fragmentShader: NO_COLOUR_FS, uniforms, side: this.culled ? THREE.FrontSide : THREE.DoubleSide,
+            colorWrite: false});
         this.clearMaterial = new THREE.ShaderMaterial({glslVersion: THREE.GLSL3, vertexShader: CLEAR_VS,
             fragmentShader: NO_COLOUR_FS, uniforms, side: THREE.DoubleSide, colorWrite: false,
             depthFunc: THREE.AlwaysDepth});

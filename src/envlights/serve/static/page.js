@@ -2,9 +2,9 @@
 //  1. shadow atlas (atlas.js): the maps of the strong lights that moved;
 //  2. weak lights (weak.js): their irradiance as order-2 spherical harmonics (or ?weak=table: the octahedral table of
 //     the native renderer);
-//  3. objects, deferred as the native renderer: a G-buffer of their points, normals and albedos, then one screen
-//     pass of the light loop over its pixels (hardware PCF lookups of the atlas, slope-scaled bias, plus the weak
-//     lights) into a linear float target (alpha 1);
+//  3. objects, deferred as the native renderer: a G-buffer of their points, normals and albedos (redrawn only when
+//     the camera moved), then one screen pass of the light loop over its pixels (hardware PCF lookups of the atlas,
+//     slope-scaled bias, plus the weak lights) into a linear float target (alpha 1);
 //  4. ground: a shadow catcher (ground.js): the deficit 1 - E_with / E_without added up light by light over each
 //     light's shadow ellipses only, into the same target (alpha 0);
 //  5. output: objects as linear radiance times 2^EV, the ACES fit (Narkowicz 2015) clamped, the sRGB OETF -- the
@@ -47,6 +47,11 @@ export class Page {
         this.tile = +(q.get('shadow') || scene.shadow_size);
         this.unroll = q.get('unroll') === '1';
         this.redrawAll = q.get('redraw') === 'all';        // every shadow map every frame (to measure the saving)
+        // the G-buffer is redrawn only when what it shows changed (the camera, the size: the meshes are fixed for
+        // the page's life); ?gbuf=always redraws it every frame (to measure the saving)
+        this.gbufAlways = q.get('gbuf') === 'always';
+        this.gbufKey = null;
+        this.gbufDrawn = false;
         // weak lights as order-2 SH (default: measured 2.7 x cheaper than the table for 5000 lights, 0.3 % relative
         // RMS from it on the demo scene), or ?weak=table: the octahedral table the native renderer uses
         this.weakSH = q.get('weak') !== 'table';
@@ -70,7 +75,7 @@ export class Page {
         // they compile before the first frame (precompile) and not again when it comes
         const nmax = 8 * Math.ceil(Math.max(1, Math.min(scene.n_strong || 8, 1024)) / 8);
         this.shadows = new ShadowAtlas(r, scene.objects.filter((o) => o.casts), scene.bounds, this.tile, nmax,
-                                       this.redrawAll);
+                                       this.redrawAll, q.get('cull') !== '0');
         this.camera = new THREE.PerspectiveCamera(50, this.width / this.height, 0.1, 1000);
         this.orbit = null;
         this.setCamera(scene.camera.origin, scene.camera.target, scene.camera.fov);
@@ -210,22 +215,28 @@ export class Page {
     }
 
     drawLinear() {
-        // the G-buffer of the objects (and of the ground where the light loop does it), then the light loop over its
-        // pixels into the linear target (objects alpha 1), then the ground's shadow-catcher deficit (alpha 0) over
-        // the ground pixels the objects leave
+        // the G-buffer of the objects (and of the ground where the light loop does it; kept while the camera and the
+        // size stay), then the light loop over its pixels into the linear target (objects alpha 1), then the ground's
+        // shadow-catcher deficit (alpha 0) over the ground pixels the objects leave
         const r = this.renderer;
+        r.setClearColor(0x000000, 0);
         for (const m of this.gbufMaterials) {
             m.uniforms.eye.value.copy(this.camera.position);
             m.uniforms.size.value.set(this.width, this.height);
             this.cameraBasis(m.uniforms);
         }
         const loop = this.groundLoop || !this.footprints;
-        for (const m of this.objects.children) m.visible = loop || !m.userData.floor;
-        r.setRenderTarget(this.gbuf);
-        r.setClearColor(0x000000, 0);
-        r.clear(true, true, false);
-        r.render(this.objects, this.camera);
-        for (const m of this.objects.children) m.visible = true;
+        const key = [...this.camera.matrixWorld.elements, ...this.camera.projectionMatrix.elements, this.width,
+                     this.height, loop].join(',');
+        this.gbufDrawn = this.gbufAlways || key !== this.gbufKey;
+        if (this.gbufDrawn) {
+            for (const m of this.objects.children) m.visible = loop || !m.userData.floor;
+            r.setRenderTarget(this.gbuf);
+            r.clear(true, true, false);
+            r.render(this.objects, this.camera);
+            for (const m of this.objects.children) m.visible = true;
+            this.gbufKey = key;
+        }
         const u = this.lightMaterial.uniforms;
         const s = this.shadows;
         u.atlas.value = s.depthTexture;
@@ -305,9 +316,9 @@ export class Page {
         this.sync(null);
         const t3 = performance.now(), quads = this.footprints ? this.footprints.quads : 0;
         this.times = this.profile ? {lights: t1 - t0, objects: this.lapObjects - t1, ground: t2 - this.lapObjects,
-                                     output: t3 - t2, maps: this.shadows.drawn, quads,
+                                     output: t3 - t2, maps: this.shadows.drawn, quads, gbuf: this.gbufDrawn,
                                      skipped: this.footprints ? this.footprints.skipped : 0}
-            : {total: t3 - t0, maps: this.shadows.drawn, quads,
+            : {total: t3 - t0, maps: this.shadows.drawn, quads, gbuf: this.gbufDrawn,
                                      skipped: this.footprints ? this.footprints.skipped : 0};
     }
 
