@@ -65,6 +65,31 @@ def test_white_exposure_is_that_of_the_brightest_white_surface():
     assert default_exposure(img) == min(median_exposure(img), white_exposure(img))
 
 
+@pytest.mark.parametrize("case", ["uniform", "one pixel", "sun and sky", "lognormal", "two suns", "black half"])
+def test_largest_irradiance_bounded_by_cells_is_the_maximum_over_every_normal(case):
+    """The white exposure's ``max_n E(n)`` evaluates only the cells of normals whose bound can reach the largest
+    value: it equals the maximum over all 1024 normals (float64, every normal), to float32 rounding, on maps where
+    every cell is close (uniform), one direction dominates (a single pixel 1e5 x the rest), and in between."""
+    from envlights.colour import _fibonacci, _largest_irradiance, _power_and_directions
+
+    rng = np.random.default_rng(11)
+    img = np.full((64, 128, 3), 0.2)
+    if case == "one pixel":
+        img[20, 37] = 2e4
+    elif case == "sun and sky":
+        img[10:13, 90:93] = 5e3 * np.array([1.0, 0.9, 0.7])
+    elif case == "lognormal":
+        img = rng.lognormal(0.0, 2.0, img.shape)
+    elif case == "two suns":
+        img[8, 10], img[50, 80] = [1e3, 1e3, 10.0], [10.0, 10.0, 1.2e3]           # the largest channel differs
+    elif case == "black half":
+        img[:, 64:] = 0.0
+    power, dirs = _power_and_directions(img)
+    normals = _fibonacci(1024)
+    every = (np.maximum(normals @ dirs.T, 0.0) @ np.maximum(power, 0.0)).max()
+    assert _largest_irradiance(normals, dirs, np.maximum(power, 0.0)) == pytest.approx(every, rel=1e-5)
+
+
 @pytest.mark.parametrize("name", ["city", "forest", "studio"])
 def test_default_exposure_clips_no_white_object_on_any_shipped_map(name):
     """The demo scene, every surface of albedo 0.9 (a white paper), under 72 + 5000 lights of each shipped map and

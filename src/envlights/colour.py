@@ -129,28 +129,66 @@ def white_exposure(envmap, normals: int = 1024) -> float:
     (energy-conserving). What is brighter than any white surface -- the light sources themselves, a sun, a lamp
     -- still clips."""
     power, dirs = _power_and_directions(envmap)
-    k = np.arange(normals) + 0.5
-    z = 1.0 - 2.0 * k / normals
-    r = np.sqrt(np.maximum(1.0 - z * z, 0.0))
-    a = np.pi * (3.0 - np.sqrt(5.0)) * k
-    n = np.stack([r * np.cos(a), z, r * np.sin(a)], axis=-1)
-    e = _largest_irradiance(n, dirs, np.maximum(power, 0.0))
+    e = _largest_irradiance(_fibonacci(normals), dirs, np.maximum(power, 0.0))
     return float(np.log2(white_point() * np.pi / e)) if e > 0 else float("inf")
 
 
-def _largest_irradiance(normals, dirs, power, rows: int = 128) -> float:
-    """``max_n,c sum_j max(0, n . d_j) P_jc`` in float32, ``rows`` normals at a time (a (rows, blocks) cosine
-    matrix that stays in cache instead of one of (normals, blocks) doubles; float32's rounding, ~1e-7 of E,
-    moves the EV by ~1e-7 stops)."""
-    d = np.ascontiguousarray(dirs.T, np.float32)
-    p = np.ascontiguousarray(power, np.float32)
+def _irradiance_rows(normals, d, p, rows: int = 128) -> np.ndarray:
+    """``max_c sum_j max(0, n . d_j) P_jc`` for each normal, float32, ``rows`` normals at a time (a (rows, blocks)
+    cosine matrix that stays in cache instead of one of (normals, blocks) doubles; float32's rounding, ~1e-7 of E,
+    moves the EV by ~1e-7 stops). ``d`` (3, B) and ``p`` (B, 3) float32."""
     nf = np.asarray(normals, np.float32)
-    best = 0.0
+    out = np.zeros(len(nf))
     for s in range(0, len(nf), rows):
         cos = nf[s:s + rows] @ d
         np.maximum(cos, 0.0, out=cos)
-        best = max(best, float((cos @ p).max(initial=0.0)))
+        out[s:s + rows] = (cos @ p).max(axis=1, initial=0.0)
+    return out
+
+
+def _largest_irradiance(normals, dirs, power, cells: int = 64) -> float:
+    """``max_n,c sum_j max(0, n . d_j) P_jc`` over ``normals``, evaluated only where it can be the largest.
+
+    The normals are grouped by their nearest of ``cells`` Fibonacci centres ``c``; a cell's normals lie within the
+    angle ``r`` of ``c``, so for each of them ``n . d <= cos(max(angle(c, d) - r, 0))`` and the cell's
+    ``U = max_c sum_j cos(max(angle(c, d_j) - r, 0))^+ P_jc`` bounds its irradiance. The cells are evaluated
+    exactly in decreasing ``U`` while ``U`` (widened by 1e-4 for float32 rounding) can still exceed the largest
+    value found: the maximum over every normal, at the cost of the few cells facing the brightest light.
+    """
+    d = np.ascontiguousarray(np.asarray(dirs).T, np.float32)
+    p = np.ascontiguousarray(power, np.float32)
+    n = np.asarray(normals, np.float64)
+    if len(n) < 4 * cells:
+        return float(_irradiance_rows(n, d, p).max(initial=0.0))
+    centres = _fibonacci(cells)
+    near = n @ centres.T
+    cell = np.argmax(near, axis=1)
+    cos_r = np.ones(cells)
+    np.minimum.at(cos_r, cell, near[np.arange(len(n)), cell])
+    cos_r = np.clip(cos_r - 1e-6, -1.0, 1.0)                # the radius widened by a hair against rounding
+    sin_r = np.sqrt(1.0 - cos_r * cos_r)
+    cos_t = (centres.astype(np.float32) @ d)
+    sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
+    bound = np.where(cos_t >= cos_r[:, None].astype(np.float32), np.float32(1.0),
+                     cos_t * cos_r[:, None].astype(np.float32) + sin_t * sin_r[:, None].astype(np.float32))
+    upper = (np.maximum(bound, 0.0) @ p).max(axis=1) * (1.0 + 1e-4)
+    order = np.argsort(-upper)
+    best, k = 0.0, 0
+    while k < cells and upper[order[k]] > best:
+        take = order[k:k + 4]
+        take = take[upper[take] > best]
+        best = max(best, float(_irradiance_rows(n[np.isin(cell, take)], d, p).max(initial=0.0)))
+        k += 4
     return best
+
+
+def _fibonacci(m: int) -> np.ndarray:
+    """``m`` unit vectors of the Fibonacci sphere, ``y`` from ``1 - 1/m`` to ``-1 + 1/m``."""
+    k = np.arange(m) + 0.5
+    z = 1.0 - 2.0 * k / m
+    r = np.sqrt(np.maximum(1.0 - z * z, 0.0))
+    a = np.pi * (3.0 - np.sqrt(5.0)) * k
+    return np.stack([r * np.cos(a), z, r * np.sin(a)], axis=-1)
 
 
 def default_exposure(envmap) -> float:
