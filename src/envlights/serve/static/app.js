@@ -37,7 +37,9 @@ function decodeFrame(buf) {
 }
 
 function drawMap(canvas, bitmap, f) {
-    const g = canvas.getContext('2d');
+    // a canvas drawn by the CPU (willReadFrequently): its 5000 dots on the GPU, in a software GL, cost the
+    // browser's GPU process more than the whole picture's ground pass
+    const g = canvas.getContext('2d', {willReadFrequently: true});
     const w = canvas.width, h = canvas.height;
     if (bitmap) g.drawImage(bitmap, 0, 0, w, h); else { g.fillStyle = '#000'; g.fillRect(0, 0, w, h); }
     for (let k = 0; k < f.n; ++k) {
