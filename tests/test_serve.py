@@ -341,3 +341,41 @@ def test_frames_are_not_deflated(server):
     status, *headers = head.split(b"\r\n\r\n")[0].decode().split("\r\n")
     assert status.startswith("HTTP/1.1 101")
     assert not any(h.lower().startswith("sec-websocket-extensions") for h in headers), headers
+
+
+@pytest.mark.parametrize("page_open", [False, True])
+def test_frame_messages_made_by_the_producer_while_a_page_is_open(page_open):
+    """While a page is open the producer makes each packet's frame message before publishing it (so a page that
+    answers gets the next frame at once, not after its exposure, plate and message are made); with none it leaves
+    them to the first client. Either way the message is the one a client would make."""
+    from envlights.serve import FrameLights
+    from envlights.serve._producer import Producer, make_packet
+    from envlights.video import open_source
+
+    packets, statuses = [], []
+    producer = Producer(open_source("synthetic:static?frames=3&width=32"), FrameLights(4), packets.append,
+                        statuses.append, pace=False, prepare=lambda: page_open)
+    producer.run()                                                   # in this thread: deterministic
+    assert len(packets) == 3 and statuses[-1].state == "ended"
+    assert all(("message" in p.__dict__) == page_open for p in packets)
+    for p in packets:
+        fresh = make_packet(p.lights, p.envmap, p.capture_time, p.fps)
+        assert p.message == fresh.message
+
+
+def test_server_counts_its_open_pages_for_the_producer():
+    """The server's producer makes the messages exactly while a WebSocket is open (App.pages_open)."""
+    import aiohttp
+
+    with background_server("synthetic:static?frames=2000&width=32", n=4) as s:
+        prepare = s.producer.prepare
+        before = prepare()
+
+        async def one_page():
+            async with aiohttp.ClientSession() as session:
+                async with session.ws_connect(f"http://127.0.0.1:{s.port}/ws") as ws:
+                    assert json.loads(await ws.receive_str())["type"] == "hello"
+                    await ws.receive_bytes()
+                    return prepare(), s.app.pages_open
+        during = asyncio.run(one_page())
+    assert before is False and during == (True, 1)

@@ -87,6 +87,7 @@ class App:
         self.refused = 0
         self.dropped_messages = 0
         self._next_page = 0
+        self.pages_open = 0                  # WebSockets open now (read by the producer thread: an int, atomic)
 
     def application(self) -> web.Application:
         app = web.Application(middlewares=[self._headers], client_max_size=MAX_CLIENT_MESSAGE)
@@ -172,6 +173,7 @@ class App:
         acked = asyncio.Event()
         acked.set()
         sender = asyncio.ensure_future(self._send(ws, box, acked))
+        self.pages_open += 1
         try:
             async for msg in ws:
                 if msg.type == WSMsgType.TEXT:
@@ -182,6 +184,7 @@ class App:
                 elif msg.type == WSMsgType.ERROR:
                     break
         finally:
+            self.pages_open -= 1
             sender.cancel()
             self.hub.leave(box)
         return ws
@@ -199,7 +202,8 @@ class App:
                     await ws.send_str(json.dumps({"type": "status", "state": item.state, "message": item.message}))
                 else:
                     acked.clear()
-                    # made by the first client that takes the frame, off the loop (exposure, plate, message)
+                    # made by the producer while a page is open, else by the first client that takes the frame, off
+                    # the loop (exposure, plate, message)
                     message = await asyncio.get_running_loop().run_in_executor(None, lambda: item.message)
                     await ws.send_bytes(message)
         except (ConnectionResetError, asyncio.CancelledError, RuntimeError):

@@ -165,12 +165,16 @@ class Producer(threading.Thread):
     ``publish`` and ``status`` are called from this thread (the server wraps them in
     ``loop.call_soon_threadsafe``). ``pace``: a source of known length (files, a synthetic sequence) is played at
     its frame rate (frame times from its first frame), not as fast as frames can be made; a live source (a camera)
-    paces itself.
+    paces itself. ``prepare()``, when given and true (a page is open), has each packet's frame message made here
+    before it is published, so that a page that answers its last frame gets the next one at once instead of
+    waiting for its exposure, plate and message to be made; else the first client that takes a packet makes it.
     """
 
-    def __init__(self, source, lights: FrameLights, publish, status, frames: int | None = None, pace: bool = True):
+    def __init__(self, source, lights: FrameLights, publish, status, frames: int | None = None, pace: bool = True,
+                 prepare=None):
         super().__init__(name="envlights-serve-producer", daemon=True)
         self.source, self.lights, self.publish, self.status = source, lights, publish, status
+        self.prepare = prepare
         self.frames = frames
         self.pace = bool(pace) and getattr(source, "length", None) is not None
         self._stop_event = threading.Event()
@@ -206,7 +210,10 @@ class Producer(threading.Thread):
                     times = times[-30:]
                     fps = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 1 and times[-1] > times[0] else 0.0
                     for lights, env in self.lights.push(frame):
-                        self.publish(make_packet(lights, env, captured, fps))
+                        packet = make_packet(lights, env, captured, fps)
+                        if self.prepare is not None and self.prepare():
+                            packet.message                      # noqa: B018 -- made here (cached on the packet)
+                        self.publish(packet)
                     self.count += 1
                     if self.frames is not None and self.count >= self.frames:
                         break
