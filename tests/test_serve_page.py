@@ -122,6 +122,34 @@ def test_page_objects_match_native_renderer(drawn):
     assert rel <= BOUND, rel
 
 
+def test_page_with_the_weak_lights_table_matches_native_renderer(drawn):
+    """``?weak=table``: the weak lights summed exactly into the native renderer's octahedral table instead of
+    order-2 SH. The table is what the native renderer itself interpolates, so the page drawn so matches the native
+    picture to float rounding; the default SH page within the issue's bound."""
+    W, H = drawn["size"]
+    objects, *_ = demo_scene(W, H)
+    native, ids = _native(drawn, objects)
+    lights = LightSet.from_dict(drawn["lights"])
+    light_set = {"directions": lights.directions.ravel().tolist(), "rgb": lights.rgb.ravel().tolist(),
+                 "strong": lights.strong.astype(float).tolist()}
+    with background_server("synthetic:static?frames=1&width=32", n=16, weak=300, width=W, height=H) as server, \
+            chromium() as browser:
+        pages = [open_page(browser, server.url + "?nows=1" + q) for q in ("&weak=table", "")]
+        for p in pages:
+            p.evaluate("(s) => window.envlights.drawSet(s)", light_set)
+        table, sh = (read_linear(p) for p in pages)
+        errors = pages[0].errors + pages[1].errors
+    assert errors == []
+    rels = []
+    for page in (table, sh):
+        mask = (ids > 1) & (page[..., 3] > 0)
+        assert mask.mean() > 0.1
+        y_page, y_native = luminance(page[..., :3])[mask], luminance(native)[mask]
+        rels.append(np.sqrt(np.mean((y_page - y_native) ** 2)) / np.sqrt(np.mean(y_native ** 2)))
+    # the table is the native renderer's, sampled the same way: float32 rounding apart (measured 3e-7); SH: 0.27 %
+    assert rels[0] <= 1e-4 and rels[1] <= BOUND, rels
+
+
 def test_page_composite_matches_native_composite(drawn):
     from envlights.render.gl import differential
 
