@@ -363,19 +363,53 @@ def test_frame_messages_made_by_the_producer_while_a_page_is_open(page_open):
         assert p.message == fresh.message
 
 
-def test_server_counts_its_open_pages_for_the_producer():
-    """The server's producer makes the messages exactly while a WebSocket is open (App.pages_open)."""
-    import aiohttp
+def test_producer_makes_messages_only_for_pages_that_take_frames():
+    """``App.wants_messages`` (the producer's ``prepare``): true while a page has answered its last frame or was
+    sent it at most IDLE_PACKETS frames ago; a page silent for longer (a paused tab) and no page at all: false."""
+    from envlights.serve._app import IDLE_PACKETS, App, _Flow
+    from envlights.serve._hub import Hub
+    from envlights.serve._producer import Status
 
-    with background_server("synthetic:static?frames=2000&width=32", n=4) as s:
-        prepare = s.producer.prepare
-        before = prepare()
+    hub = Hub(Status("running", ""))
+    app = App(hub, b"")
+    assert app.wants_messages() is False and app.pages_open == 0
+    flow = app._flows[0] = _Flow()
+    assert app.wants_messages() is True                              # answered: waits for the next frame
+    flow.acked.clear()
+    flow.sent_at = hub.published = 100                              # a frame just went out to it
+    assert app.wants_messages() is True
+    hub.published += IDLE_PACKETS
+    assert app.wants_messages() is True
+    hub.published += 1
+    assert app.wants_messages() is False                            # silent for longer: paused
+    flow.acked.set()
+    assert app.wants_messages() is True
 
-        async def one_page():
-            async with aiohttp.ClientSession() as session:
-                async with session.ws_connect(f"http://127.0.0.1:{s.port}/ws") as ws:
-                    assert json.loads(await ws.receive_str())["type"] == "hello"
-                    await ws.receive_bytes()
-                    return prepare(), s.app.pages_open
-        during = asyncio.run(one_page())
-    assert before is False and during == (True, 1)
+
+def test_a_paused_page_costs_the_producer_no_messages():
+    """A client that takes its first frame and never answers: once the stream has run on past IDLE_PACKETS frames
+    the producer makes no more frame messages (the last frame's is never made). The source starts only once the
+    client's socket is open (its 'hello' read), so the order does not depend on the clock."""
+    from envlights.serve import BackgroundServer, FrameLights
+    from envlights.serve._app import IDLE_PACKETS
+    from envlights.video import open_source
+
+    frames = IDLE_PACKETS + 40
+    *_, scene = demo_scene()
+    bg = BackgroundServer(None, None, scene, host="127.0.0.1", pace=False)
+    with bg as s:
+        paused = socket.create_connection(("127.0.0.1", s.port))
+        paused.sendall((f"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:{s.port}\r\nUpgrade: websocket\r\n"
+                        "Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+                        "Sec-WebSocket-Version: 13\r\n\r\n").encode())
+        got = b""
+        while b"hello" not in got:
+            chunk = paused.recv(4096)
+            assert chunk, "the server closed the socket"
+            got += chunk
+        assert got.startswith(b"HTTP/1.1 101")
+        bg.call(s.start_producer, open_source(f"synthetic:static?frames={frames}&width=32"), FrameLights(4))
+        s.producer.join()                                             # the source's end: no clock
+        last = s.hub.latest
+        paused.close()
+    assert last.frame == frames - 1 and "message" not in last.__dict__

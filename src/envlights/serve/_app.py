@@ -46,6 +46,9 @@ STATIC = {
 }
 #: Largest message a page may send (bytes); a larger one closes its connection (aiohttp's limit).
 MAX_CLIENT_MESSAGE = 4096
+#: A page that has not answered its last frame within this many published frames (2 s at 22 frames/s) is taken
+#: as paused: the producer stops making frame messages for it (:meth:`App.wants_messages`).
+IDLE_PACKETS = 44
 #: Per page, how many 'drawn' reports are kept for the statistics.
 KEEP_REPORTS = 4096
 
@@ -74,6 +77,16 @@ def _number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
+class _Flow:
+    """One page's flow: set while it has answered its last frame; ``sent_at`` the hub's count of published frames
+    when its last frame went out."""
+
+    def __init__(self):
+        self.acked = asyncio.Event()
+        self.acked.set()
+        self.sent_at = 0
+
+
 class App:
     """Builds the :class:`aiohttp.web.Application` of one server (``hub``: :class:`._hub.Hub`).
 
@@ -87,7 +100,7 @@ class App:
         self.refused = 0
         self.dropped_messages = 0
         self._next_page = 0
-        self.pages_open = 0                  # WebSockets open now (read by the producer thread: an int, atomic)
+        self._flows: dict = {}               # page -> _Flow while its WebSocket is open
 
     def application(self) -> web.Application:
         app = web.Application(middlewares=[self._headers], client_max_size=MAX_CLIENT_MESSAGE)
@@ -170,10 +183,9 @@ class App:
         page = self._next_page
         self._next_page += 1
         box = self.hub.join()
-        acked = asyncio.Event()
-        acked.set()
-        sender = asyncio.ensure_future(self._send(ws, box, acked))
-        self.pages_open += 1
+        flow = self._flows[page] = _Flow()
+        acked = flow.acked
+        sender = asyncio.ensure_future(self._send(ws, box, flow))
         try:
             async for msg in ws:
                 if msg.type == WSMsgType.TEXT:
@@ -184,24 +196,37 @@ class App:
                 elif msg.type == WSMsgType.ERROR:
                     break
         finally:
-            self.pages_open -= 1
+            self._flows.pop(page, None)
             sender.cancel()
             self.hub.leave(box)
         return ws
 
-    async def _send(self, ws, box, acked) -> None:
+    @property
+    def pages_open(self) -> int:
+        """WebSockets open now."""
+        return len(self._flows)
+
+    def wants_messages(self) -> bool:
+        """Whether a page will take a frame soon (called by the producer thread): one has answered its last frame,
+        or was sent its last at most :data:`IDLE_PACKETS` frames ago. A page that has not answered for longer (a
+        paused or hidden tab) does not count, so it costs the producer no frame messages."""
+        published = self.hub.published
+        return any(f.acked.is_set() or published - f.sent_at <= IDLE_PACKETS for f in list(self._flows.values()))
+
+    async def _send(self, ws, box, flow) -> None:
         """Frames to one page, one at a time: the next (the newest then) goes when the page has answered the last
         with a 'drawn' or 'skipped' message, so no frame waits in the page's own queue (a browser reads its socket
         whatever the page's speed; without this, frames would pile up there and the latency with them)."""
         try:
             await ws.send_str(json.dumps({"type": "hello", "version": 1}))
             while not ws.closed:
-                await acked.wait()
+                await flow.acked.wait()
                 item = await box.get()
                 if hasattr(item, "state"):
                     await ws.send_str(json.dumps({"type": "status", "state": item.state, "message": item.message}))
                 else:
-                    acked.clear()
+                    flow.acked.clear()
+                    flow.sent_at = self.hub.published
                     # made by the producer while a page is open, else by the first client that takes the frame, off
                     # the loop (exposure, plate, message)
                     message = await asyncio.get_running_loop().run_in_executor(None, lambda: item.message)

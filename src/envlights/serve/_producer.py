@@ -165,7 +165,7 @@ class Producer(threading.Thread):
     ``publish`` and ``status`` are called from this thread (the server wraps them in
     ``loop.call_soon_threadsafe``). ``pace``: a source of known length (files, a synthetic sequence) is played at
     its frame rate (frame times from its first frame), not as fast as frames can be made; a live source (a camera)
-    paces itself. ``prepare()``, when given and true (a page is open), has each packet's frame message made here
+    paces itself. ``prepare()``, when given and true (a page takes frames), has each packet's frame message made here
     before it is published, so that a page that answers its last frame gets the next one at once instead of
     waiting for its exposure, plate and message to be made; else the first client that takes a packet makes it.
     """

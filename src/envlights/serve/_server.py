@@ -100,7 +100,7 @@ class Server:
         """Start making the frames of ``source`` with ``lights`` (on the loop, after :meth:`start`)."""
         self.source, self.lights = source, lights
         self.producer = Producer(source, lights, self._publish, self._status, frames=self.frames, pace=self.pace,
-                                 prepare=lambda: self.app is not None and self.app.pages_open > 0)
+                                 prepare=lambda: self.app is not None and self.app.wants_messages())
         self.producer.start()
 
     def _call(self, fn, *args) -> None:
