@@ -209,21 +209,21 @@ def test_fisheye_frame_of_a_uniform_sky_shows_it_in_every_pixel_with_a_solid_ang
     assert np.all(frame.rgb[~seen] == 0)
 
 
-@pytest.mark.parametrize("shape", [(960, 1920), (600, 1200)])
-def test_lloyd_blocks_of_a_camera_frame_are_as_fine_as_the_budget_allows(shape):
+@pytest.mark.parametrize("shape, budget", [((240, 480), 4096), ((120, 240), 1000)])
+def test_lloyd_blocks_of_a_camera_frame_are_as_fine_as_the_budget_allows(shape, budget):
     """On a camera frame Lloyd's method reads blocks of b x b pixels with b the least integer that leaves at most
-    65 536 (not the least power of 2: on a 1920 x 960 dual fish-eye b = 8 left 28 800 blocks of 1.6 degrees and
-    sunrise's 256 lights 1.35 x the lat-long's error, b = 6 51 200 and 0.89 x): more than the budget times
-    (b - 1)^2 / b^2 of them; a lat-long keeps its power-of-2 blocks."""
+    the budget (65 536 by default; not the least power of 2: on a 1920 x 960 dual fish-eye b = 8 left 28 800 blocks
+    of 1.6 degrees and sunrise's 256 lights 1.35 x the lat-long's error, b = 6 51 200 and 0.89 x). Here the
+    budgets make the power of 2 differ (240 x 480: 8 against 6; 120 x 240: 8 against 6): every lit block of that b
+    once; a lat-long keeps its power-of-2 blocks."""
     from envlights.lights import lloyd_points
 
     h, w = shape
     frame = EnvMap(np.ones((h, w, 3), np.float32), DualFisheye())
     lit = frame.solid_angles > 0
-    points = len(lloyd_points(frame)[0])
-    b = next(b for b in range(1, h) if (h // b) * (w // b) <= 65536)
-    assert points <= 65536
+    points = len(lloyd_points(frame, budget)[0])
+    b = next(b for b in range(1, h) if (h // b) * (w // b) <= budget)
     blocks_lit = len(np.unique((np.arange(h)[:, None] // b * (-(-w // b)) + np.arange(w)[None, :] // b)[lit]))
-    assert points == blocks_lit                                   # every lit block once, blocks of that b
+    assert points == blocks_lit <= budget                        # every lit block once, blocks of that b
     latlong = EnvMap(np.ones((512, 1024, 3), np.float32))
     assert len(lloyd_points(latlong)[0]) == (512 // 4) * (1024 // 4)

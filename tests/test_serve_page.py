@@ -122,24 +122,27 @@ def test_page_objects_match_native_renderer(drawn):
     assert rel <= BOUND, rel
 
 
-def test_page_with_the_weak_lights_table_matches_native_renderer(drawn):
+def test_page_with_the_weak_lights_table_matches_native_renderer():
     """``?weak=table``: the weak lights summed exactly into the native renderer's octahedral table instead of
     order-2 SH. The table is what the native renderer itself interpolates, so the page drawn so matches the native
-    picture to float rounding; the default SH page within the issue's bound."""
-    W, H = drawn["size"]
+    picture to float rounding; the default SH page within the issue's bound (a moving-light frame's 16 strong +
+    300 weak lights, 160 x 120)."""
+    W, H = 160, 120
     objects, *_ = demo_scene(W, H)
-    native, ids = _native(drawn, objects)
-    lights = LightSet.from_dict(drawn["lights"])
-    light_set = {"directions": lights.directions.ravel().tolist(), "rgb": lights.rgb.ravel().tolist(),
-                 "strong": lights.strong.astype(float).tolist()}
-    with background_server("synthetic:static?frames=1&width=32", n=16, weak=300, width=W, height=H) as server, \
+    with background_server("synthetic:moving-light?frames=1&width=64", n=16, weak=300, width=W, height=H) as server, \
             chromium() as browser:
+        server.producer.join()                                       # the one frame made: no clock
+        lights_json = json.loads(urllib.request.urlopen(server.url + "lights/latest.json").read())
+        lights = LightSet.from_dict(lights_json)
+        light_set = {"directions": lights.directions.ravel().tolist(), "rgb": lights.rgb.ravel().tolist(),
+                     "strong": lights.strong.astype(float).tolist()}
         pages = [open_page(browser, server.url + "?nows=1" + q) for q in ("&weak=table", "")]
         for p in pages:
             p.evaluate("(s) => window.envlights.drawSet(s)", light_set)
         table, sh = (read_linear(p) for p in pages)
         errors = pages[0].errors + pages[1].errors
     assert errors == []
+    native, ids = _native({"size": (W, H), "lights": lights_json}, objects)
     rels = []
     for page in (table, sh):
         mask = (ids > 1) & (page[..., 3] > 0)
