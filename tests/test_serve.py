@@ -82,16 +82,29 @@ def test_own_files_only(server):
         assert b"root:" not in body and b"import" not in body, target
 
 
-def _ws_handshake(port: int, origin: str | None) -> int:
+def _raw_ws(port: int, *headers: str) -> socket.socket:
+    """A socket that has sent the WebSocket upgrade for ``/ws`` (with the extra header lines ``headers``) and read
+    nothing yet: a client that reads only what a test makes it read."""
     lines = ["GET /ws HTTP/1.1", f"Host: 127.0.0.1:{port}", "Upgrade: websocket", "Connection: Upgrade",
-             "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==", "Sec-WebSocket-Version: 13"]
-    if origin is not None:
-        lines.append(f"Origin: {origin}")
-    with socket.create_connection(("127.0.0.1", port)) as s:
-        s.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
-        head = b""
-        while b"\r\n" not in head:
-            head += s.recv(1024)
+             "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==", "Sec-WebSocket-Version: 13", *headers]
+    s = socket.create_connection(("127.0.0.1", port))
+    s.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
+    return s
+
+
+def _read_until(s: socket.socket, marker: bytes) -> bytes:
+    """What the socket gives until ``marker`` has come (the test fails if the server closes it first)."""
+    got = b""
+    while marker not in got:
+        chunk = s.recv(4096)
+        assert chunk, "the server closed the socket"
+        got += chunk
+    return got
+
+
+def _ws_handshake(port: int, origin: str | None) -> int:
+    with _raw_ws(port, *([f"Origin: {origin}"] if origin is not None else [])) as s:
+        head = _read_until(s, b"\r\n")
     return int(head.split(b" ", 2)[1])
 
 
@@ -205,11 +218,8 @@ def test_paused_client_bounded_and_not_waited_for():
     tracemalloc.start()
     try:
         with background_server(f"synthetic:turn?frames={frames}&width=128", n=4) as s:
-            paused = socket.create_connection(("127.0.0.1", s.port))
+            paused = _raw_ws(s.port)
             paused.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
-            paused.sendall((f"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:{s.port}\r\nUpgrade: websocket\r\n"
-                            "Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
-                            "Sec-WebSocket-Version: 13\r\n\r\n").encode())
             assert paused.recv(12).startswith(b"HTTP/1.1 101")        # it is a client of the server now
 
             async def follow():
@@ -329,15 +339,9 @@ def test_back_faces_culled_only_on_closed_outward_meshes():
 def test_frames_are_not_deflated(server):
     """A browser offers per-message deflate; the server declines it (float32 lights and a JPEG shrink by a quarter
     for about 17 ms of a core per message and per page)."""
-    with socket.create_connection(("127.0.0.1", server.port), timeout=60) as s:
-        s.sendall((f"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:{server.port}\r\nUpgrade: websocket\r\n"
-                   "Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
-                   "Sec-WebSocket-Extensions: permessage-deflate; client_max_window_bits\r\n\r\n").encode())
-        head = b""
-        while b"\r\n\r\n" not in head:
-            chunk = s.recv(4096)
-            assert chunk
-            head += chunk
+    with _raw_ws(server.port, "Sec-WebSocket-Extensions: permessage-deflate; client_max_window_bits") as s:
+        s.settimeout(60)
+        head = _read_until(s, b"\r\n\r\n")
     status, *headers = head.split(b"\r\n\r\n")[0].decode().split("\r\n")
     assert status.startswith("HTTP/1.1 101")
     assert not any(h.lower().startswith("sec-websocket-extensions") for h in headers), headers
@@ -398,16 +402,8 @@ def test_a_paused_page_costs_the_producer_no_messages():
     *_, scene = demo_scene()
     bg = BackgroundServer(None, None, scene, host="127.0.0.1", pace=False)
     with bg as s:
-        paused = socket.create_connection(("127.0.0.1", s.port))
-        paused.sendall((f"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:{s.port}\r\nUpgrade: websocket\r\n"
-                        "Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
-                        "Sec-WebSocket-Version: 13\r\n\r\n").encode())
-        got = b""
-        while b"hello" not in got:
-            chunk = paused.recv(4096)
-            assert chunk, "the server closed the socket"
-            got += chunk
-        assert got.startswith(b"HTTP/1.1 101")
+        paused = _raw_ws(s.port)
+        assert _read_until(paused, b"hello").startswith(b"HTTP/1.1 101")
         bg.call(s.start_producer, open_source(f"synthetic:static?frames={frames}&width=32"), FrameLights(4))
         s.producer.join()                                             # the source's end: no clock
         last = s.hub.latest
