@@ -32,29 +32,27 @@ vec3 srgb(vec3 x) {
 // renderer, envlights/render/gl/_shadows.py). Instance i draws light k = light[i]: its rows (a data texture of the
 // lights' 5 rows, the light loop's L) map a world point to (tile u, tile v, depth), every caster lying inside the
 // scene's bounding sphere and so inside its tile's margin; CLEAR_VS first sets those tiles' depth to 1.
-export const SHADOW_VS = `
+// What both passes read of instance i's light k: its tile's column and row (the rows' w of texels 3 and 4), the one
+// place that says where a light's map lies in the atlas.
+const LIGHT_TILE = `
 precision highp float;
 uniform highp sampler2D rows;
 uniform vec2 grid;
 in float light;
+vec2 lightTile(int k) { return vec2(texelFetch(rows, ivec2(3, k), 0).w, texelFetch(rows, ivec2(4, k), 0).w); }`;
+
+export const SHADOW_VS = LIGHT_TILE + `
 void main() {
     int k = int(light + 0.5);
     vec4 p = vec4(position, 1.0);
     vec3 a = vec3(dot(texelFetch(rows, ivec2(0, k), 0), p), dot(texelFetch(rows, ivec2(1, k), 0), p),
                   dot(texelFetch(rows, ivec2(2, k), 0), p));
-    vec2 tile = vec2(texelFetch(rows, ivec2(3, k), 0).w, texelFetch(rows, ivec2(4, k), 0).w);
-    gl_Position = vec4((tile + a.xy) / grid * 2.0 - 1.0, a.z * 2.0 - 1.0, 1.0);
+    gl_Position = vec4((lightTile(k) + a.xy) / grid * 2.0 - 1.0, a.z * 2.0 - 1.0, 1.0);
 }`;
 
-export const CLEAR_VS = `
-precision highp float;
-uniform highp sampler2D rows;
-uniform vec2 grid;
-in float light;
+export const CLEAR_VS = LIGHT_TILE + `
 void main() {
-    int k = int(light + 0.5);
-    vec2 tile = vec2(texelFetch(rows, ivec2(3, k), 0).w, texelFetch(rows, ivec2(4, k), 0).w);
-    gl_Position = vec4((tile + position.xy) / grid * 2.0 - 1.0, 1.0, 1.0);
+    gl_Position = vec4((lightTile(int(light + 0.5)) + position.xy) / grid * 2.0 - 1.0, 1.0, 1.0);
 }`;
 
 export const NO_COLOUR_FS = 'out vec4 c; void main() { c = vec4(1.0); }';
