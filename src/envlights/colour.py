@@ -167,10 +167,10 @@ def _largest_irradiance(normals, dirs, power, cells: int = 64) -> float:
     np.minimum.at(cos_r, cell, near[np.arange(len(n)), cell])
     cos_r = np.clip(cos_r - 1e-6, -1.0, 1.0)                # the radius widened by a hair against rounding
     sin_r = np.sqrt(1.0 - cos_r * cos_r)
+    cos_r, sin_r = (x[:, None].astype(np.float32) for x in (cos_r, sin_r))
     cos_t = (centres.astype(np.float32) @ d)
     sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
-    bound = np.where(cos_t >= cos_r[:, None].astype(np.float32), np.float32(1.0),
-                     cos_t * cos_r[:, None].astype(np.float32) + sin_t * sin_r[:, None].astype(np.float32))
+    bound = np.where(cos_t >= cos_r, np.float32(1.0), cos_t * cos_r + sin_t * sin_r)
     upper = (np.maximum(bound, 0.0) @ p).max(axis=1) * (1.0 + 1e-4)
     order = np.argsort(-upper)
     best, k = 0.0, 0

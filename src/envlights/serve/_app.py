@@ -184,13 +184,12 @@ class App:
         self._next_page += 1
         box = self.hub.join()
         flow = self._flows[page] = _Flow()
-        acked = flow.acked
         sender = asyncio.ensure_future(self._send(ws, box, flow))
         try:
             async for msg in ws:
                 if msg.type == WSMsgType.TEXT:
                     if self._message(page, msg.data):
-                        acked.set()
+                        flow.acked.set()
                 elif msg.type == WSMsgType.BINARY:
                     self._drop(page, f"a binary message of {len(msg.data)} bytes")
                 elif msg.type == WSMsgType.ERROR:
@@ -227,8 +226,8 @@ class App:
                 else:
                     flow.acked.clear()
                     flow.sent_at = self.hub.published
-                    # made by the producer while a page is open, else by the first client that takes the frame, off
-                    # the loop (exposure, plate, message)
+                    # made by the producer while a page takes frames, else by the first client that takes the
+                    # frame, off the loop (exposure, plate, message)
                     message = await asyncio.get_running_loop().run_in_executor(None, lambda: item.message)
                     await ws.send_bytes(message)
         except (ConnectionResetError, asyncio.CancelledError, RuntimeError):

@@ -191,6 +191,11 @@ class Producer(threading.Thread):
         with threadpool_limits(limits=1):
             self._run()
 
+    def _publish(self, packet) -> None:
+        if self.prepare is not None and self.prepare():
+            packet.message                                      # noqa: B018 -- made here (cached on the packet)
+        self.publish(packet)
+
     def _run(self) -> None:
         times = []
         start = None
@@ -210,15 +215,12 @@ class Producer(threading.Thread):
                     times = times[-30:]
                     fps = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 1 and times[-1] > times[0] else 0.0
                     for lights, env in self.lights.push(frame):
-                        packet = make_packet(lights, env, captured, fps)
-                        if self.prepare is not None and self.prepare():
-                            packet.message                      # noqa: B018 -- made here (cached on the packet)
-                        self.publish(packet)
+                        self._publish(make_packet(lights, env, captured, fps))
                     self.count += 1
                     if self.frames is not None and self.count >= self.frames:
                         break
                 for lights, env in self.lights.flush():
-                    self.publish(make_packet(lights, env, time.time(), 0.0))
+                    self._publish(make_packet(lights, env, time.time(), 0.0))
             if not self._stop_event.is_set():
                 self.status(Status("ended", f"{getattr(self.source, 'name', 'source')}: the source ended after "
                                             f"{self.count} frames"))

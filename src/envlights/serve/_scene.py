@@ -5,11 +5,12 @@ arrays the header lists, each at its byte ``offset`` (little-endian float32 or u
 and ``normals`` ``(v, 3)`` float32, ``faces`` ``(f, 3)`` uint32, and for a shadow caster its shadow mesh (the
 decimated proxy where there is one, as the native renderer draws into its maps) ``shadow_vertices`` and
 ``shadow_faces`` (``shadow_closed``: whether that mesh is closed and wound outward, when the page draws only
-its faces towards the light into the maps: the same depths, half the triangles). The header also carries the camera (CONVENTIONS.md: horizontal field of view), the sphere the
-shadow maps are fitted to (:func:`envlights.render.gl.scene_bounds`, computed by the caller), the shadow-map
-size, whether the scene has a ground plane (lights below the horizon are then dropped, as the native renderer
-does; the page makes it a shadow catcher over the plate), and ``n_strong`` where the server knows its ``-n`` (the
-page compiles its shaders for that many strong lights before the first frame).
+its faces towards the light into the maps: the same depths, half the triangles). The header also carries the
+camera (CONVENTIONS.md: horizontal field of view), the sphere the shadow maps are fitted to
+(:func:`envlights.render.gl.scene_bounds`, computed by the caller), the shadow-map size, whether the scene has a
+ground plane (lights below the horizon are then dropped, as the native renderer does; the page makes it a shadow
+catcher over the plate), and ``n_strong`` where the server knows its ``-n`` (the page compiles its shaders for
+that many strong lights before the first frame).
 """
 from __future__ import annotations
 
