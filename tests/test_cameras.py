@@ -222,7 +222,7 @@ def test_lloyd_blocks_of_a_camera_frame_are_as_fine_as_the_budget_allows(shape, 
     frame = EnvMap(np.ones((h, w, 3), np.float32), DualFisheye())
     lit = frame.solid_angles > 0
     points = len(lloyd_points(frame, budget)[0])
-    b = next(b for b in range(1, h) if (h // b) * (w // b) <= budget)
+    b = next(b for b in range(1, h) if (-(-h // b)) * (-(-w // b)) <= budget)     # blocks, the partial ones too
     blocks_lit = len(np.unique((np.arange(h)[:, None] // b * (-(-w // b)) + np.arange(w)[None, :] // b)[lit]))
     assert points == blocks_lit <= budget                        # every lit block once, blocks of that b
     latlong = EnvMap(np.ones((512, 1024, 3), np.float32))

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..maps import block_factor
 from ._assign import nearest
 
 
@@ -24,8 +25,9 @@ def voronoi_cells(envmap, directions):
 def lloyd_points(envmap, max_points: int = 65536):
     """The map's lit pixels, merged into blocks of b x b pixels so that at most ``max_points`` remain: on a
     lat-long ``b`` the least power of 2 that does, on a camera frame (fish-eye, dual fish-eye) the least integer
-    (a 1920 x 960 dual fish-eye: b = 6, 51 200 blocks of 1.2 degrees, not 28 800 of 1.6 at b = 8, whose cells left
-    256 lights 1.35 x the lat-long's irradiance error on sunrise; 0.89 x at b = 6).
+    (:func:`envlights.maps.block_factor`; a 1920 x 960 dual fish-eye: b = 6, 51 200 blocks of 1.2 degrees, not
+    28 800 of 1.6 at b = 8, whose cells left 256 lights 1.35 x the lat-long's irradiance error on sunrise; 0.89 x
+    at b = 6).
 
     Each point carries its block's luminance energy ``sum Y dw``, radiance energy ``sum L dw``, solid angle and
     luminance first moment ``sum Y w dw``; its direction (float32, for the nearest-light search) is the first
@@ -37,9 +39,12 @@ def lloyd_points(envmap, max_points: int = 65536):
     envmap = envmap.working
     cache = envmap.__dict__.setdefault("_lloyd_cache", {})     # geometry only: shared by EnvMap.with_rgb
     h, w = envmap.shape
-    b = 1
-    while (h // b) * (w // b) > max_points and b < min(h, w):
-        b = b * 2 if envmap.is_latlong else b + 1
+    if envmap.is_latlong:
+        b = 1
+        while (h // b) * (w // b) > max_points and b < min(h, w):
+            b *= 2
+    else:
+        b = block_factor(h, w, max_points)
     if (b, "geom") not in cache:
         sa = envmap.solid_angles
         hb, wb = -(-h // b), -(-w // b)
